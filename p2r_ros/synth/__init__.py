@@ -1,0 +1,1 @@
+"""Procedural household-activity generator: our stand-in for the paper's VirtualHome dataset."""
