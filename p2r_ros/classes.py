@@ -19,3 +19,13 @@ def class_index(name: str) -> int:
         return CLASS_INDEX[name]
     except KeyError:
         raise ValueError(f'unknown class {name!r}; known: {", ".join(CLASSES)}') from None
+
+# One colour per class (matplotlib's tab20 without its last three entries), as RGB in [0, 1]:
+# the same class looks the same in renders, RViz markers and docs.
+CLASS_COLORS: dict[str, tuple[float, float, float]] = dict(zip(CLASSES, (
+    (0.122, 0.467, 0.706), (0.682, 0.780, 0.910), (1.000, 0.498, 0.055), (1.000, 0.733, 0.471),
+    (0.173, 0.627, 0.173), (0.596, 0.875, 0.541), (0.839, 0.153, 0.157), (1.000, 0.596, 0.588),
+    (0.580, 0.404, 0.741), (0.773, 0.690, 0.835), (0.549, 0.337, 0.294), (0.769, 0.612, 0.580),
+    (0.890, 0.467, 0.761), (0.969, 0.714, 0.824), (0.498, 0.498, 0.498), (0.780, 0.780, 0.780),
+    (0.737, 0.741, 0.133),
+), strict=True))

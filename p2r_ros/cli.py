@@ -1,10 +1,121 @@
-"""The `p2r` command line."""
+"""The `p2r` command line: offline work (generate, inspect and render data; the demo).
 
+Every command explains itself with --help, exits 0 on success, and on a user mistake prints one
+line `p2r: error: <reason>` and exits 1, without a traceback.
+"""
+
+import argparse
 import sys
+from pathlib import Path
+
+
+def _generate(args: argparse.Namespace) -> None:
+    from p2r_ros.synth.dataset import default_options, generate_dataset
+
+    options = default_options(args.sequences, rooms=args.rooms, seed=args.seed, fps=args.fps)
+    manifest = generate_dataset(args.out, options, workers=args.workers, force=args.force,
+                                progress=not args.quiet)
+    counts = manifest['counts']
+    print(f'{counts["sequences"]} sequences in {counts["rooms"]} rooms written to {args.out}'
+          f' ({counts["failed_sequences"]} dropped by the validity checks)')
+
+
+def _dataset_card(args: argparse.Namespace) -> None:
+    from p2r_ros.data import read_manifest
+    from p2r_ros.synth.card import write_card
+
+    root = Path(args.dataset)
+    print(write_card(root, read_manifest(root)), end='')
+    print(f'\nwritten to {root / "card.md"} and {root / "card.png"}')
+
+
+def _render(args: argparse.Namespace) -> None:
+    from p2r_ros.data import open_dataset
+    from p2r_ros.viz import render_sample
+
+    dataset = open_dataset(args.dataset, split=args.split)
+    if not 0 <= args.index < len(dataset):
+        raise ValueError(f'index {args.index} out of range: the dataset has {len(dataset)} samples')
+    render_sample(dataset[args.index], args.out)
+    print(f'written {args.out}')
+
+
+def _demo(args: argparse.Namespace) -> None:
+    from p2r_ros.data import open_dataset
+    from p2r_ros.synth.card import write_card
+    from p2r_ros.synth.dataset import default_options, generate_dataset
+    from p2r_ros.viz import render_sample
+
+    out = Path(args.out)
+    data = out / 'dataset'
+    manifest = generate_dataset(data, default_options(args.sequences, seed=args.seed),
+                                workers=args.workers, force=True)
+    print(write_card(data, manifest), end='')
+    render_sample(open_dataset(data)[0], out / 'sample.png')
+    print(f'\ndemo dataset in {data}; a rendered sequence in {out / "sample.png"}')
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of `p2r` and its subcommands."""
+    parser = argparse.ArgumentParser(
+        prog='p2r', description='Pose2Room for ROS 2: furniture layouts from human pose streams.')
+    commands = parser.add_subparsers(dest='command', required=True, metavar='COMMAND')
+
+    gen = commands.add_parser(
+        'generate', help='generate a household-activity dataset',
+        description='Generate sequences of a person interacting with furniture in procedural rooms'
+                    ' (docs/DATASET.md). Deterministic: the same seed gives the same bytes.')
+    gen.add_argument('--out', required=True, help='output directory (must be empty or absent)')
+    gen.add_argument('--sequences', type=int, required=True, help='number of sequences')
+    gen.add_argument('--rooms', type=int, help='number of distinct rooms (default: 1 per 20)')
+    gen.add_argument('--seed', type=int, default=0, help='random seed (default 0)')
+    gen.add_argument('--workers', type=int, default=1, help='parallel processes (default 1)')
+    gen.add_argument('--fps', type=float, help='stored frame rate, a divisor of 30 (default 5)')
+    gen.add_argument('--force', action='store_true', help='replace a non-empty output directory')
+    gen.add_argument('--quiet', action='store_true', help='no progress bar')
+    gen.set_defaults(run=_generate)
+
+    card = commands.add_parser(
+        'dataset-card', help='print and write the statistics of a dataset',
+        description='Print the dataset statistics beside the paper\'s and write card.md and'
+                    ' card.png into the dataset directory.')
+    card.add_argument('dataset', help='dataset directory')
+    card.set_defaults(run=_dataset_card)
+
+    render = commands.add_parser(
+        'render', help='draw one sample top-down and from the side',
+        description='Draw a sample: room, furniture, labelled targets, the trajectory coloured by'
+                    ' time and the skeleton at each interaction.')
+    render.add_argument('dataset', help='dataset directory')
+    render.add_argument('index', type=int, help='sample index within the split')
+    render.add_argument('--out', required=True, help='output PNG')
+    render.add_argument('--split', help='split such as s1/test (default: all samples)')
+    render.set_defaults(run=_render)
+
+    demo = commands.add_parser(
+        'demo', help='show what p2r_ros does on a small generated example',
+        description='Generate a small dataset, print its card and render a sequence.')
+    demo.add_argument('--out', default='out/demo', help='output directory (default out/demo)')
+    demo.add_argument('--sequences', type=int, default=20, help='sequences to generate')
+    demo.add_argument('--seed', type=int, default=0, help='random seed')
+    demo.add_argument('--workers', type=int, default=2, help='parallel processes')
+    demo.set_defaults(run=_demo)
+    return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the `p2r` console script."""
-    del argv
-    print('p2r: not ready', file=sys.stderr)
-    return 1
+    args = build_parser().parse_args(argv)
+    try:
+        args.run(args)
+    except (ValueError, FileNotFoundError, PermissionError) as error:
+        print(f'p2r: error: {error}', file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print('p2r: interrupted', file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,12 +1,15 @@
 """Oriented 3D boxes: the one box layout of p2r_ros, and the geometry built on it.
 
 A box is a row [cx, cy, cz, length, width, height, yaw] in REP 103 metres: the centre of the box
-middle, its extent along its own x axis (length), y axis (width) and z (height), and the rotation of
-its x axis about +z, wrapped to (-pi, pi]. Boxes only ever rotate about the vertical, which is what
-furniture does and what lets IoU split into a bird's-eye polygon times a vertical overlap.
+middle, its extent along its own x axis (length), y axis (width) and z (height), and the rotation
+of its x axis about +z, wrapped to (-pi, pi]. Boxes only ever rotate about the vertical, which is
+what furniture does and what lets IoU split into a bird's-eye polygon times a vertical overlap:
+box_iou is exact (GEOS polygon clipping), aabb_iou is the cheaper hull IoU the official NMS uses,
+and nms suppresses with either.
 """
 
 import numpy as np
+import shapely
 
 BOX_DIM = 7
 CENTER = slice(0, 3)
@@ -96,3 +99,156 @@ def distance_to_boxes(points: np.ndarray, boxes: np.ndarray) -> np.ndarray:
     half = check_boxes(boxes)[None, :, SIZE] / 2.0
     outside = np.maximum(np.abs(local) - half, 0.0)
     return np.linalg.norm(outside, axis=-1)
+
+
+def _check_threshold(value: float, name: str) -> float:
+    """An IoU threshold as a float in [0, 1]; anything else is a caller's mistake worth naming."""
+    try:
+        thr = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f'{name} must be a number in [0, 1], got {value!r}') from None
+    if not 0.0 <= thr <= 1.0:
+        raise ValueError(f'{name} must be in [0, 1], got {value!r}')
+    return thr
+
+
+def _volumes(boxes: np.ndarray) -> np.ndarray:
+    return boxes[:, SIZE].prod(axis=1)
+
+
+def _extents(boxes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(N, 3) lower and upper corners of each rotated box's axis-aligned hull."""
+    corners = box_corners(boxes)
+    return corners.min(axis=1), corners.max(axis=1)
+
+
+def _hull_overlap(ext_a: tuple[np.ndarray, np.ndarray],
+                  ext_b: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """(N, M, 3) overlap lengths of two sets of axis-aligned hulls along x, y and z."""
+    lo = np.maximum(ext_a[0][:, None], ext_b[0][None])
+    hi = np.minimum(ext_a[1][:, None], ext_b[1][None])
+    return np.clip(hi - lo, 0.0, None)
+
+
+def _iou_from_overlap(inter: np.ndarray, vol_a: np.ndarray, vol_b: np.ndarray,
+                      valid: np.ndarray) -> np.ndarray:
+    """Intersection over union where `valid`, else 0; never divides by zero, never NaN."""
+    union = vol_a + vol_b - inter
+    out = np.zeros(np.broadcast(inter, union, valid).shape)
+    np.divide(inter, union, out=out, where=valid)
+    return np.clip(out, 0.0, 1.0)
+
+
+def _footprint_overlap(a: np.ndarray, footprint_b: np.ndarray) -> np.ndarray:
+    """(K,) footprint overlap areas of boxes a (K, 7), of positive area, with footprints (K, 4, 2).
+
+    Each footprint is mapped affinely into its a box's frame scaled to the unit square, so that
+    every pair clips against the same rectangle: GEOS's rectangle clipper is about five times
+    faster than its general overlay, and the local frame also keeps far-from-origin scenes exact.
+    """
+    d = footprint_b - a[:, None, :2]
+    c, s = np.cos(a[:, YAW])[:, None], np.sin(a[:, YAW])[:, None]
+    length, width = a[:, 3], a[:, 4]
+    x = (d[..., 0] * c + d[..., 1] * s) / length[:, None]
+    y = (-d[..., 0] * s + d[..., 1] * c) / width[:, None]
+    clipped = shapely.clip_by_rect(shapely.polygons(np.stack([x, y], -1)), -0.5, -0.5, 0.5, 0.5)
+    return shapely.area(clipped) * length * width
+
+
+def _exact_pair_iou(a: np.ndarray, b: np.ndarray, footprint_b: np.ndarray) -> np.ndarray:
+    """(K,) oriented IoU of row pairs a[k], b[k] (K, 7), every box of positive volume.
+
+    footprint_b is bev_corners(b), passed in so that callers reuse it. Clipped areas and l*w*h
+    volumes agree only to rounding, so a perfect overlap could land just off 1: the clip in
+    _iou_from_overlap catches an overshoot, and bit-identical boxes are set to exactly 1 so that
+    a box always matches its own copy.
+    """
+    bottom = np.maximum(a[:, 2] - a[:, 5] / 2.0, b[:, 2] - b[:, 5] / 2.0)
+    top = np.minimum(a[:, 2] + a[:, 5] / 2.0, b[:, 2] + b[:, 5] / 2.0)
+    inter = _footprint_overlap(a, footprint_b) * np.clip(top - bottom, 0.0, None)
+    iou = _iou_from_overlap(inter, _volumes(a), _volumes(b), np.ones(len(a), bool))
+    iou[(a == b).all(axis=1)] = 1.0
+    return iou
+
+
+def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(N, M) exact 3D IoU of yaw-rotated boxes: footprint-polygon overlap times height overlap.
+
+    Only pairs whose axis-aligned hulls overlap reach the polygon clipper, so sparse scenes cost
+    little. A box of zero volume has IoU 0 with everything, itself included: its overlap with
+    anything is measure-zero, so 0/0 is read as "no match" rather than NaN, and a degenerate
+    prediction can never count as a hit. Bit-identical boxes of positive volume give exactly 1.
+    """
+    a = check_boxes(a, 'a')
+    b = check_boxes(b, 'b')
+    out = np.zeros((len(a), len(b)))
+    if out.size == 0:
+        return out
+    touching = _hull_overlap(_extents(a), _extents(b)).prod(axis=-1) > 0.0
+    positive = (_volumes(a)[:, None] > 0.0) & (_volumes(b)[None] > 0.0)
+    i, j = np.nonzero(touching & positive)
+    out[i, j] = _exact_pair_iou(a[i], b[j], bev_corners(b)[j])
+    return out
+
+
+def aabb_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(N, M) IoU of the axis-aligned hulls of rotated boxes, as the official class-agnostic NMS.
+
+    A box of zero volume gives 0 here too, even when rotating it makes its hull non-degenerate,
+    so that both IoUs agree on what a degenerate box is.
+    """
+    a = check_boxes(a, 'a')
+    b = check_boxes(b, 'b')
+    ext_a, ext_b = _extents(a), _extents(b)
+    inter = _hull_overlap(ext_a, ext_b).prod(axis=-1)
+    hull_a = (ext_a[1] - ext_a[0]).prod(axis=1)[:, None]
+    hull_b = (ext_b[1] - ext_b[0]).prod(axis=1)[None]
+    valid = (_volumes(a)[:, None] > 0.0) & (_volumes(b)[None] > 0.0)
+    return _iou_from_overlap(inter, hull_a, hull_b, valid)
+
+
+def _oriented_iou_bound(boxes: np.ndarray) -> np.ndarray:
+    """(N, N) cheap upper bound on box_iou(boxes, boxes), 0 wherever box_iou is 0.
+
+    The intersection is at most the smaller footprint, and at most the hulls' footprint overlap,
+    times the height overlap; IoU grows with the intersection, so that bound caps it.
+    """
+    overlap = _hull_overlap(*[_extents(boxes)] * 2)
+    area = boxes[:, 3] * boxes[:, 4]
+    footprint = np.minimum(np.minimum(area[:, None], area[None]), overlap[..., 0] * overlap[..., 1])
+    vol = _volumes(boxes)
+    valid = (vol[:, None] > 0.0) & (vol[None] > 0.0)
+    return _iou_from_overlap(footprint * overlap[..., 2], vol[:, None], vol[None], valid)
+
+
+def nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float,
+        oriented: bool = True) -> np.ndarray:
+    """Greedy non-maximum suppression; kept indices, highest score first, ties to the lower index.
+
+    A box is suppressed by a kept one when their IoU is strictly greater than iou_threshold.
+    oriented=False uses aabb_iou, which is what the official evaluation does (at 0.1). With the
+    oriented IoU the polygon clipper only runs for boxes still alive whose pair passes a cheap
+    bound, which keeps 128 dense proposals at a few milliseconds.
+    """
+    b = check_boxes(boxes)
+    s = np.asarray(scores, dtype=np.float64)
+    if s.shape != (len(b),):
+        raise ValueError(f'scores must have shape ({len(b)},), got {np.shape(scores)}')
+    if not np.isfinite(s).all():
+        raise ValueError('scores contain NaN or infinite values')
+    thr = _check_threshold(iou_threshold, 'iou_threshold')
+    may_overlap = (_oriented_iou_bound(b) if oriented else aabb_iou(b, b)) > thr
+    footprint = bev_corners(b)
+    alive = np.ones(len(b), dtype=bool)
+    keep = []
+    for k in np.argsort(-s, kind='stable'):
+        if not alive[k]:
+            continue
+        keep.append(k)
+        alive[k] = False
+        victims = np.flatnonzero(alive & may_overlap[k])
+        if oriented and len(victims):
+            iou = _exact_pair_iou(b[[k] * len(victims)], b[victims], footprint[victims])
+            victims = victims[iou > thr]
+        alive[victims] = False
+    return np.asarray(keep, dtype=np.int64)

@@ -1,0 +1,216 @@
+"""Generating a whole dataset directory: sharded in parallel, deterministic per seed, atomic.
+
+Sequence i lives in room i * rooms // sequences and draws everything from a generator seeded by
+(seed, i), so a dataset's bytes depend on the seed and the counts only, not on the worker count.
+Shards are written by the workers into a hidden sibling directory that replaces the output only
+once everything succeeded: an interrupted or failed run never leaves a dataset that looks complete.
+"""
+
+import json
+import math
+import multiprocessing
+import os
+import shutil
+from collections import Counter
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from p2r_ros.data import FORMAT, FORMAT_VERSION, MANIFEST, SHARD_DIR, write_shard
+from p2r_ros.resources import load_config
+from p2r_ros.synth import GENERATOR_VERSION
+from p2r_ros.synth.navigation import Navigator
+from p2r_ros.synth.rooms import generate_room
+from p2r_ros.synth.scene import ROOM_KINDS
+from p2r_ros.synth.sequence import GenerationError, generate_sequence
+
+
+@dataclass(frozen=True)
+class GenerateOptions:
+    """What `p2r generate` was asked for; together with the config it fixes the output bytes."""
+
+    sequences: int
+    rooms: int
+    seed: int
+    fps: float
+    internal_fps: float
+    sequences_per_shard: int
+    max_targets: int
+    max_attempts: int
+
+    def room_of(self, sequence_id: int) -> int:
+        """Index of the room a sequence is recorded in."""
+        return sequence_id * self.rooms // self.sequences
+
+
+def default_options(sequences: int, rooms: int | None = None, seed: int = 0,
+                    fps: float | None = None) -> GenerateOptions:
+    """Options from config/generator.yaml, overridden by the arguments given."""
+    config = load_config('generator.yaml')
+    if sequences < 1:
+        raise ValueError(f'--sequences must be at least 1, got {sequences}')
+    rooms = rooms if rooms is not None else math.ceil(sequences / config['sequences_per_room'])
+    if not 1 <= rooms <= sequences:
+        raise ValueError(f'--rooms must be between 1 and the sequence count {sequences}, got {rooms}')
+    return GenerateOptions(
+        sequences=sequences, rooms=rooms, seed=seed,
+        fps=float(fps if fps is not None else config['store_fps']),
+        internal_fps=float(config['internal_fps']),
+        sequences_per_shard=int(config['sequences_per_shard']),
+        max_targets=int(config['max_targets']),
+        max_attempts=int(config['max_attempts']),
+    )
+
+
+def room_id(index: int) -> str:
+    """Stable name of the index-th room of a dataset."""
+    return f'room_{index:05d}'
+
+
+def room_kind(index: int) -> str:
+    """Kind of the index-th room: the kinds take turns, so every dataset has all of them."""
+    return ROOM_KINDS[index % len(ROOM_KINDS)]
+
+
+@lru_cache(maxsize=2)
+def _room_and_navigator(seed: int, index: int) -> tuple:
+    rng = np.random.default_rng([seed, 1, index])
+    room = generate_room(room_id(index), rng, kind=room_kind(index))
+    return room, Navigator(room)
+
+
+def _generate_shard(task: tuple[GenerateOptions, int, Path]) -> dict:
+    """Worker: generate and write one shard; return its statistics, never its data."""
+    options, shard_index, shard_dir = task
+    first = shard_index * options.sequences_per_shard
+    last = min(first + options.sequences_per_shard, options.sequences)
+    samples, failures = [], []
+    for sequence_id in range(first, last):
+        room, nav = _room_and_navigator(options.seed, options.room_of(sequence_id))
+        rng = np.random.default_rng([options.seed, 2, sequence_id])
+        try:
+            samples.append(generate_sequence(
+                sequence_id, room, nav, rng, options.internal_fps, options.fps,
+                options.max_targets, options.max_attempts))
+        except GenerationError as error:
+            failures.append(str(error))
+    name = f'shard_{shard_index:05d}.npz'
+    write_shard(shard_dir / name, samples)
+    return {
+        'file': name,
+        'sequence_ids': [s.sequence_id for s in samples],
+        'frames': [len(s.joints) for s in samples],
+        'targets': [len(s.target_items) for s in samples],
+        'classes': Counter(label for s in samples for label in s.target_labels),
+        'interactions': Counter(kind for s in samples for kind in s.target_interactions),
+        'failures': failures,
+    }
+
+
+def make_splits(options: GenerateOptions, sequence_ids: list[int]) -> dict:
+    """S1 (sequence level) and S2 (room level) splits, each with its own validation part."""
+    fractions = load_config('generator.yaml')['splits']
+    rng = np.random.default_rng([options.seed, 3])
+    order = [sequence_ids[i] for i in rng.permutation(len(sequence_ids))]
+    n_test = round(len(order) * fractions['s1_test_fraction'])
+    n_val = round((len(order) - n_test) * fractions['s1_val_fraction'])
+    s1 = {'test': sorted(order[:n_test]), 'val': sorted(order[n_test:n_test + n_val]),
+          'train': sorted(order[n_test + n_val:])}
+    by_room: dict[int, list[int]] = {}
+    for sequence_id in sequence_ids:
+        by_room.setdefault(options.room_of(sequence_id), []).append(sequence_id)
+    rooms = [list(by_room)[i] for i in rng.permutation(len(by_room))]
+    s2 = {'test': [], 'val': [], 'train': []}
+    quota = {'test': fractions['s2_test_fraction'] * len(sequence_ids),
+             'val': fractions['s2_val_fraction'] * len(sequence_ids)}
+    for room in rooms:  # the first rooms fill test, then val; at least one training room stays
+        part = next((p for p in ('test', 'val') if len(s2[p]) < quota[p]), 'train')
+        if part != 'train' and room == rooms[-1] and not s2['train']:
+            part = 'train'
+        s2[part].extend(by_room[room])
+    return {'s1': s1, 's2': {k: sorted(v) for k, v in s2.items()}}
+
+
+def _check_output(out: Path, force: bool) -> None:
+    if out.exists() and not out.is_dir():
+        raise ValueError(f'{out} exists and is not a directory')
+    if out.is_dir() and any(out.iterdir()) and not force:
+        raise ValueError(f'{out} is not empty; pass --force to replace it')
+
+
+def generate_dataset(out: str | Path, options: GenerateOptions, workers: int = 1,
+                     force: bool = False, progress: bool = True) -> dict:
+    """Generate a dataset directory and return its manifest."""
+    out = Path(out)
+    _check_output(out, force)
+    if workers < 1:
+        raise ValueError(f'--workers must be at least 1, got {workers}')
+    out.parent.mkdir(parents=True, exist_ok=True)
+    partial = out.parent / f'.{out.name}.partial-{os.getpid()}'
+    shutil.rmtree(partial, ignore_errors=True)
+    (partial / SHARD_DIR).mkdir(parents=True)
+    try:
+        shard_count = math.ceil(options.sequences / options.sequences_per_shard)
+        tasks = [(options, k, partial / SHARD_DIR) for k in range(shard_count)]
+        shards = []
+        with tqdm(total=options.sequences, unit='seq', disable=not progress,
+                  desc='generate') as bar:
+            for stats in _run(tasks, workers):
+                shards.append(stats)
+                bar.update(len(stats['sequence_ids']) + len(stats['failures']))
+        manifest = _manifest(options, shards)
+        (partial / MANIFEST).write_text(json.dumps(manifest, indent=1, sort_keys=True) + '\n')
+        if out.exists():
+            shutil.rmtree(out)
+        partial.rename(out)
+    finally:
+        shutil.rmtree(partial, ignore_errors=True)
+    return manifest
+
+
+def _run(tasks: list, workers: int):
+    if workers == 1:
+        yield from map(_generate_shard, tasks)
+        return
+    context = multiprocessing.get_context('spawn')
+    with context.Pool(workers, maxtasksperchild=20) as pool:
+        yield from pool.imap(_generate_shard, tasks)
+
+
+def _manifest(options: GenerateOptions, shards: list[dict]) -> dict:
+    ids = [i for shard in shards for i in shard['sequence_ids']]
+    frames = [f for shard in shards for f in shard['frames']]
+    targets = [t for shard in shards for t in shard['targets']]
+    classes = sum((shard['classes'] for shard in shards), Counter())
+    interactions = sum((shard['interactions'] for shard in shards), Counter())
+    failures = [f for shard in shards for f in shard['failures']]
+    rooms = sorted({options.room_of(i) for i in ids})
+    return {
+        'format': FORMAT,
+        'format_version': FORMAT_VERSION,
+        'generator_version': GENERATOR_VERSION,
+        'seed': options.seed,
+        'fps': options.fps,
+        'internal_fps': options.internal_fps,
+        'counts': {
+            'sequences': len(ids), 'requested_sequences': options.sequences,
+            'failed_sequences': len(failures), 'rooms': len(rooms), 'frames': int(sum(frames)),
+            'targets': int(sum(targets)), 'shards': len(shards),
+        },
+        'means': {
+            'frames_per_sequence': float(np.mean(frames)) if frames else 0.0,
+            'targets_per_sequence': float(np.mean(targets)) if targets else 0.0,
+        },
+        'class_histogram': dict(sorted(classes.items())),
+        'interaction_histogram': dict(sorted(interactions.items())),
+        'targets_histogram': {str(k): v for k, v in sorted(Counter(targets).items())},
+        'rooms': {room_id(r): room_kind(r) for r in rooms},
+        'sequence_rooms': [room_id(options.room_of(i)) for i in ids],
+        'failures': failures[:20],
+        'splits': make_splits(options, ids),
+        'shards': [{'file': s['file'], 'sequence_ids': s['sequence_ids'], 'frames': s['frames'],
+                    'targets': s['targets']} for s in shards],
+    }
