@@ -1,0 +1,88 @@
+"""Turning a pose window into what the model sees, the same way in training and at inference.
+
+The model sees T frames spaced uniformly in time over the window, every joint present, the floor at
+z = 0 and the trajectory centred horizontally on the origin. The offset taken out here is put back
+on the predicted boxes, so callers never see the model's frame.
+"""
+
+import numpy as np
+
+from p2r_ros.skeleton import JOINT_INDEX, NUM_JOINTS, PARENTS, ROOT
+
+FOOT_JOINTS = tuple(JOINT_INDEX[n] for n in ('left_ankle', 'right_ankle', 'left_foot', 'right_foot'))
+# Height of the lowest foot joint above the floor when standing: the SMPL toe-base joint sits a few
+# centimetres up. Used to turn "the lowest the feet go" into a floor height.
+FOOT_JOINT_FLOOR_HEIGHT = 0.03
+_LOW_PERCENTILE = 5.0
+
+
+def check_window(joints: np.ndarray, mask: np.ndarray, times_s: np.ndarray) -> None:
+    """Raise a ValueError naming what is wrong with a (T, 22, 3) window, mask and times."""
+    if joints.ndim != 3 or joints.shape[1:] != (NUM_JOINTS, 3):
+        raise ValueError(f'joints must have shape (T, {NUM_JOINTS}, 3), got {joints.shape}')
+    if mask.shape != joints.shape[:2]:
+        raise ValueError(f'mask must have shape {joints.shape[:2]}, got {mask.shape}')
+    if times_s.shape != (len(joints),):
+        raise ValueError(f'times must have shape ({len(joints)},), got {times_s.shape}')
+    if len(joints) < 2:
+        raise ValueError(f'a window needs at least 2 frames, got {len(joints)}')
+    if not np.isfinite(times_s).all() or (np.diff(times_s) <= 0).any():
+        raise ValueError('frame times must be finite and strictly increasing')
+    if not mask[:, ROOT].any():
+        raise ValueError('the pelvis is missing in every frame')
+
+
+def fill_missing(joints: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Joints with every missing entry filled: from the nearest present ancestor in the same frame,
+    or, for a missing pelvis, by interpolating the pelvis over time and moving the frame with it.
+
+    Filled joints collapse onto their ancestor, which is what the model is trained to see for
+    joints a source lacks; they never become zeros.
+    """
+    out = np.where(mask[..., None], joints, np.nan).astype(np.float64)
+    present = mask[:, ROOT]
+    if not present.all():
+        frames = np.arange(len(out))
+        for axis in range(3):
+            out[~present, ROOT, axis] = np.interp(frames[~present], frames[present],
+                                                  out[present, ROOT, axis])
+    for joint in range(1, NUM_JOINTS):  # SMPL order lists every parent before its children
+        missing = np.isnan(out[:, joint, 0])
+        out[missing, joint] = out[missing, PARENTS[joint]]
+    return out
+
+
+def resample_uniform(joints: np.ndarray, times_s: np.ndarray, num_frames: int) -> np.ndarray:
+    """(num_frames, 22, 3) positions linearly interpolated at uniform times over the window."""
+    uniform = np.linspace(times_s[0], times_s[-1], num_frames)
+    right = np.clip(np.searchsorted(times_s, uniform, side='right'), 1, len(times_s) - 1)
+    left = right - 1
+    w = ((uniform - times_s[left]) / (times_s[right] - times_s[left]))[:, None, None]
+    return (1.0 - w) * joints[left] + w * joints[right]
+
+
+def estimate_floor(joints: np.ndarray) -> float:
+    """Floor height from where the feet are lowest (robust to a few glitched frames)."""
+    lowest = joints[:, FOOT_JOINTS, 2].min(axis=1)
+    return float(np.percentile(lowest, _LOW_PERCENTILE) - FOOT_JOINT_FLOOR_HEIGHT)
+
+
+def window_offset(joints: np.ndarray, floor: float | None = None) -> np.ndarray:
+    """(3,) offset to subtract so the window is centred horizontally with the floor at z = 0."""
+    pelvis = joints[:, ROOT, :2]
+    centre = (pelvis.min(axis=0) + pelvis.max(axis=0)) / 2.0
+    return np.array([centre[0], centre[1], estimate_floor(joints) if floor is None else floor])
+
+
+def model_input(
+    joints: np.ndarray, mask: np.ndarray, times_s: np.ndarray, num_frames: int,
+    floor: float | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(num_frames, 22, 3) float32 joints in the model frame, the resampled mask, and the offset."""
+    check_window(joints, mask, times_s)
+    filled = fill_missing(joints, mask)
+    resampled = resample_uniform(filled, times_s, num_frames)
+    nearest = np.clip(np.searchsorted(times_s, np.linspace(times_s[0], times_s[-1], num_frames)),
+                      0, len(times_s) - 1)
+    offset = window_offset(resampled, floor)
+    return (resampled - offset).astype(np.float32), mask[nearest], offset

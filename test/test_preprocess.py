@@ -1,0 +1,78 @@
+import numpy as np
+import pytest
+
+from p2r_ros.preprocess import (
+    FOOT_JOINT_FLOOR_HEIGHT,
+    estimate_floor,
+    fill_missing,
+    model_input,
+    resample_uniform,
+)
+from p2r_ros.skeleton import JOINT_INDEX, PARENTS
+
+
+def standing_person(frames: int, floor: float = 0.0) -> np.ndarray:
+    rng = np.random.default_rng(0)
+    joints = rng.uniform(-0.3, 0.3, (frames, 22, 3))
+    joints[..., 2] = rng.uniform(0.3, 1.6, (frames, 22)) + floor
+    for name in ('left_ankle', 'right_ankle', 'left_foot', 'right_foot'):
+        joints[:, JOINT_INDEX[name], 2] = floor + FOOT_JOINT_FLOOR_HEIGHT + 0.05
+    joints[:, JOINT_INDEX['left_foot'], 2] = floor + FOOT_JOINT_FLOOR_HEIGHT
+    return joints
+
+
+def test_missing_joints_take_their_nearest_present_ancestor():
+    joints = standing_person(4)
+    mask = np.ones((4, 22), dtype=bool)
+    wrist, elbow, shoulder = (JOINT_INDEX[n] for n in ('left_wrist', 'left_elbow', 'left_shoulder'))
+    mask[1, [wrist, elbow]] = False
+    filled = fill_missing(joints, mask)
+    np.testing.assert_array_equal(filled[1, wrist], joints[1, shoulder])
+    np.testing.assert_array_equal(filled[1, elbow], joints[1, shoulder])
+    assert PARENTS[elbow] == shoulder
+    np.testing.assert_array_equal(filled[0], joints[0])
+
+
+def test_missing_pelvis_is_interpolated_over_time():
+    joints = standing_person(3)
+    joints[:, 0] = [[0.0, 0.0, 0.9], [9.0, 9.0, 9.0], [2.0, 4.0, 0.9]]
+    mask = np.ones((3, 22), dtype=bool)
+    mask[1, 0] = False
+    np.testing.assert_allclose(fill_missing(joints, mask)[1, 0], [1.0, 2.0, 0.9])
+
+
+def test_uniform_resampling_is_exact_on_linear_motion():
+    times = np.array([0.0, 0.1, 0.35, 1.0])
+    joints = np.zeros((4, 22, 3))
+    joints[..., 0] = 2.0 * times[:, None]  # 2 m/s along x
+    out = resample_uniform(joints, times, 11)
+    np.testing.assert_allclose(out[:, 0, 0], 2.0 * np.linspace(0, 1, 11), atol=1e-12)
+
+
+def test_floor_is_found_from_the_feet():
+    assert estimate_floor(standing_person(50, floor=0.37)) == pytest.approx(0.37, abs=1e-9)
+
+
+def test_model_input_centres_the_window_and_puts_the_floor_at_zero():
+    joints = standing_person(30, floor=-1.2)
+    joints[:, 0, :2] = np.column_stack([np.linspace(5, 9, 30), np.linspace(-3, -1, 30)])
+    mask = np.ones((30, 22), dtype=bool)
+    out, out_mask, offset = model_input(joints, mask, np.arange(30) / 30.0, 16)
+    assert out.shape == (16, 22, 3) and out.dtype == np.float32 and out_mask.all()
+    np.testing.assert_allclose(offset, [7.0, -2.0, -1.2], atol=1e-9)
+    np.testing.assert_allclose(out[:, 0, :2].min(0) + out[:, 0, :2].max(0), 0.0, atol=1e-5)
+    assert out[:, JOINT_INDEX['left_foot'], 2].min() == pytest.approx(FOOT_JOINT_FLOOR_HEIGHT, abs=1e-5)
+
+
+@pytest.mark.parametrize('bad, message', [
+    (dict(joints=np.zeros((5, 21, 3))), 'joints must have shape'),
+    (dict(times=np.array([0.0, 1.0, 1.0, 2.0, 3.0])), 'strictly increasing'),
+    (dict(times=np.array([0.0, 1.0, np.nan, 2.0, 3.0])), 'finite'),
+    (dict(mask=np.zeros((5, 22), dtype=bool)), 'pelvis is missing'),
+    (dict(joints=np.zeros((1, 22, 3)), mask=np.ones((1, 22), bool), times=np.zeros(1)), 'at least 2'),
+])
+def test_bad_windows_are_named(bad, message):
+    args = dict(joints=standing_person(5), mask=np.ones((5, 22), dtype=bool), times=np.arange(5.0))
+    args.update(bad)
+    with pytest.raises(ValueError, match=message):
+        model_input(args['joints'], args['mask'], args['times'], 8)
