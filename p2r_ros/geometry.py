@@ -101,7 +101,7 @@ def distance_to_boxes(points: np.ndarray, boxes: np.ndarray) -> np.ndarray:
     return np.linalg.norm(outside, axis=-1)
 
 
-def _check_threshold(value: float, name: str) -> float:
+def check_iou_threshold(value: float, name: str = 'iou_threshold') -> float:
     """An IoU threshold as a float in [0, 1]; anything else is a caller's mistake worth naming."""
     try:
         thr = float(value)
@@ -117,17 +117,20 @@ def _volumes(boxes: np.ndarray) -> np.ndarray:
 
 
 def _extents(boxes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(N, 3) lower and upper corners of each rotated box's axis-aligned hull."""
+    """(3, N) lower and upper corners of each rotated box's axis-aligned hull, axis first."""
     corners = box_corners(boxes)
-    return corners.min(axis=1), corners.max(axis=1)
+    return corners.min(axis=1).T, corners.max(axis=1).T
 
 
 def _hull_overlap(ext_a: tuple[np.ndarray, np.ndarray],
                   ext_b: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
-    """(N, M, 3) overlap lengths of two sets of axis-aligned hulls along x, y and z."""
-    lo = np.maximum(ext_a[0][:, None], ext_b[0][None])
-    hi = np.minimum(ext_a[1][:, None], ext_b[1][None])
-    return np.clip(hi - lo, 0.0, None)
+    """(3, N, M) overlap lengths of two sets of axis-aligned hulls along x, y and z.
+
+    The axis comes first so that numpy's inner loops run over boxes, not over three coordinates.
+    """
+    overlap = (np.minimum(ext_a[1][:, :, None], ext_b[1][:, None])
+               - np.maximum(ext_a[0][:, :, None], ext_b[0][:, None]))
+    return np.maximum(overlap, 0.0, out=overlap)
 
 
 def _iou_from_overlap(inter: np.ndarray, vol_a: np.ndarray, vol_b: np.ndarray,
@@ -144,7 +147,7 @@ def _footprint_overlap(a: np.ndarray, footprint_b: np.ndarray) -> np.ndarray:
 
     Each footprint is mapped affinely into its a box's frame scaled to the unit square, so that
     every pair clips against the same rectangle: GEOS's rectangle clipper is about five times
-    faster than its general overlay, and the local frame also keeps far-from-origin scenes exact.
+    faster than its general overlay, and the local frame keeps far-from-origin scenes accurate.
     """
     d = footprint_b - a[:, None, :2]
     c, s = np.cos(a[:, YAW])[:, None], np.sin(a[:, YAW])[:, None]
@@ -184,7 +187,8 @@ def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     out = np.zeros((len(a), len(b)))
     if out.size == 0:
         return out
-    touching = _hull_overlap(_extents(a), _extents(b)).prod(axis=-1) > 0.0
+    dx, dy, dz = _hull_overlap(_extents(a), _extents(b))
+    touching = dx * dy * dz > 0.0
     positive = (_volumes(a)[:, None] > 0.0) & (_volumes(b)[None] > 0.0)
     i, j = np.nonzero(touching & positive)
     out[i, j] = _exact_pair_iou(a[i], b[j], bev_corners(b)[j])
@@ -200,9 +204,10 @@ def aabb_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     a = check_boxes(a, 'a')
     b = check_boxes(b, 'b')
     ext_a, ext_b = _extents(a), _extents(b)
-    inter = _hull_overlap(ext_a, ext_b).prod(axis=-1)
-    hull_a = (ext_a[1] - ext_a[0]).prod(axis=1)[:, None]
-    hull_b = (ext_b[1] - ext_b[0]).prod(axis=1)[None]
+    dx, dy, dz = _hull_overlap(ext_a, ext_b)
+    inter = dx * dy * dz
+    hull_a = (ext_a[1] - ext_a[0]).prod(axis=0)[:, None]
+    hull_b = (ext_b[1] - ext_b[0]).prod(axis=0)[None]
     valid = (_volumes(a)[:, None] > 0.0) & (_volumes(b)[None] > 0.0)
     return _iou_from_overlap(inter, hull_a, hull_b, valid)
 
@@ -213,12 +218,13 @@ def _oriented_iou_bound(boxes: np.ndarray) -> np.ndarray:
     The intersection is at most the smaller footprint, and at most the hulls' footprint overlap,
     times the height overlap; IoU grows with the intersection, so that bound caps it.
     """
-    overlap = _hull_overlap(*[_extents(boxes)] * 2)
+    extents = _extents(boxes)
+    dx, dy, dz = _hull_overlap(extents, extents)
     area = boxes[:, 3] * boxes[:, 4]
-    footprint = np.minimum(np.minimum(area[:, None], area[None]), overlap[..., 0] * overlap[..., 1])
+    footprint = np.minimum(np.minimum(area[:, None], area[None]), dx * dy)
     vol = _volumes(boxes)
     valid = (vol[:, None] > 0.0) & (vol[None] > 0.0)
-    return _iou_from_overlap(footprint * overlap[..., 2], vol[:, None], vol[None], valid)
+    return _iou_from_overlap(footprint * dz, vol[:, None], vol[None], valid)
 
 
 def nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float,
@@ -236,7 +242,7 @@ def nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float,
         raise ValueError(f'scores must have shape ({len(b)},), got {np.shape(scores)}')
     if not np.isfinite(s).all():
         raise ValueError('scores contain NaN or infinite values')
-    thr = _check_threshold(iou_threshold, 'iou_threshold')
+    thr = check_iou_threshold(iou_threshold)
     may_overlap = (_oriented_iou_bound(b) if oriented else aabb_iou(b, b)) > thr
     footprint = bev_corners(b)
     alive = np.ones(len(b), dtype=bool)
