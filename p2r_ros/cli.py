@@ -40,6 +40,42 @@ def _render(args: argparse.Namespace) -> None:
     print(f'written {args.out}')
 
 
+def _train(args: argparse.Namespace) -> None:
+    from p2r_ros.train import train
+
+    final = train(args.data, args.preset, args.out, split_level=args.split, epochs=args.epochs,
+                  resume=args.resume, seed=args.seed, max_train=args.max_train,
+                  max_val=args.max_val, workers=args.workers, progress=not args.quiet)
+    print(f'trained {args.preset} to {args.out}: final validation mAP@0.5 '
+          f'{final.get("val_map@0.5", float("nan")):.3f}')
+
+
+def _evaluate(args: argparse.Namespace) -> None:
+    from p2r_ros.report import evaluate_checkpoint
+
+    report = evaluate_checkpoint(args.checkpoint, args.data, args.split, args.out,
+                                 hypotheses=args.hypotheses, seed=args.seed,
+                                 limit=args.limit, progress=not args.quiet)
+    print(report['markdown'], end='')
+
+
+def _predict(args: argparse.Namespace) -> None:
+    from p2r_ros.inputs import load_trajectory
+    from p2r_ros.predictor import Predictor
+
+    traj = load_trajectory(args.input, layout=args.layout, convention=args.convention,
+                           fps=args.fps)
+    predictor = Predictor.load(args.checkpoint)
+    prediction = predictor.predict_with_samples(traj, n=args.samples, seed=args.seed,
+                                                floor=args.floor)
+    prediction.write_json(args.out)
+    print(f'{len(prediction.ml)} boxes in the maximum-likelihood layout, {len(prediction.samples)}'
+          f' sampled layouts, written to {args.out}')
+    for box in prediction.ml.boxes:
+        x, y, z = box.center
+        print(f'  {box.label:<11} {box.score:.2f}  at ({x:.2f}, {y:.2f}, {z:.2f})')
+
+
 def _demo(args: argparse.Namespace) -> None:
     from p2r_ros.data import open_dataset
     from p2r_ros.synth.card import write_card
@@ -91,6 +127,55 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument('--out', required=True, help='output PNG')
     render.add_argument('--split', help='split such as s1/test (default: all samples)')
     render.set_defaults(run=_render)
+
+    tr = commands.add_parser(
+        'train', help='train P2R-Net on a generated dataset',
+        description='Train a model preset; validation mAP after every epoch, best and last'
+                    ' checkpoints (safetensors + JSON) in --out. CUDA when available; torchrun'
+                    ' for several GPUs.')
+    tr.add_argument('--data', required=True, help='dataset directory (p2r generate)')
+    tr.add_argument('--preset', default='small', help='model preset: small (default) or paper')
+    tr.add_argument('--out', required=True, help='run directory, e.g. runs/NAME')
+    tr.add_argument('--split', default='s1', help='split level to train on: s1 (default) or s2')
+    tr.add_argument('--epochs', type=int, help="number of epochs (default: the preset's)")
+    tr.add_argument('--resume', action='store_true', help='continue the run in --out')
+    tr.add_argument('--seed', type=int, default=0, help='random seed')
+    tr.add_argument('--max-train', type=int, help='use at most this many training sequences')
+    tr.add_argument('--max-val', type=int, help='use at most this many validation sequences')
+    tr.add_argument('--workers', type=int, default=0, help='data loader processes (default 0)')
+    tr.add_argument('--quiet', action='store_true', help='no progress bars')
+    tr.set_defaults(run=_train)
+
+    ev = commands.add_parser(
+        'evaluate', help="score a checkpoint on a split: the paper's tables",
+        description='Per-class AP@0.5, mAP@0.5 and @0.25 of the maximum-likelihood layout, MMD'
+                    ' and TMD over sampled hypotheses; writes JSON and markdown.')
+    ev.add_argument('--checkpoint', required=True, help='checkpoint NAME(.json|.safetensors)')
+    ev.add_argument('--data', required=True, help='dataset directory')
+    ev.add_argument('--split', default='s1', choices=('s1', 's2'), help='split level (test part)')
+    ev.add_argument('--out', help='output stem: writes OUT.json and OUT.md')
+    ev.add_argument('--hypotheses', type=int, default=10, help='sampled layouts for MMD and TMD')
+    ev.add_argument('--seed', type=int, default=0, help='seed of the sampled layouts')
+    ev.add_argument('--limit', type=int, help='evaluate at most this many sequences')
+    ev.add_argument('--quiet', action='store_true', help='no progress bars')
+    ev.set_defaults(run=_evaluate)
+
+    pr = commands.add_parser(
+        'predict', help='infer the furniture layout of a pose recording',
+        description='Predict the maximum-likelihood layout and sampled layouts of a recording:'
+                    ' .npy (T, J, 3) with --fps, or .npz with joints, fps or timestamps_ns and'
+                    ' optional joint_names. Output coordinates are REP 103.')
+    pr.add_argument('input', help='.npy or .npz recording')
+    pr.add_argument('--out', required=True, help='output JSON')
+    pr.add_argument('--layout', default='smpl22', help='source skeleton layout (default smpl22)')
+    pr.add_argument('--convention', default='ros', choices=('ros', 'unity'),
+                    help='source axes: ros (z up, default) or unity (y up, left-handed)')
+    pr.add_argument('--fps', type=float, help='frame rate of a .npy input')
+    pr.add_argument('--samples', type=int, default=10, help='sampled layouts (default 10)')
+    pr.add_argument('--seed', type=int, default=0, help='seed of the sampled layouts')
+    pr.add_argument('--floor', type=float, help='floor height (default: estimated from the feet)')
+    pr.add_argument('--checkpoint', help='checkpoint (default: the shipped weights)')
+    pr.set_defaults(run=_predict)
 
     demo = commands.add_parser(
         'demo', help='show what p2r_ros does on a small generated example',

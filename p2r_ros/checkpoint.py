@@ -1,0 +1,69 @@
+"""Checkpoints: NAME.safetensors (tensors only, never pickle) beside NAME.json (everything else).
+
+The JSON records the preset and every hyperparameter, the class list and skeleton the weights were
+trained for, the hash of the training data's manifest, the metrics at save time, and the SHA-256
+of its tensor file, so a JSON can never be paired with the wrong tensors unnoticed.
+"""
+
+import hashlib
+import json
+from pathlib import Path
+
+import torch
+from safetensors.torch import load_file, save_file
+
+from p2r_ros.classes import CLASSES
+from p2r_ros.files import atomic_output
+
+FORMAT = 'p2r_ros.checkpoint'
+FORMAT_VERSION = 1
+SKELETON = 'smpl22'
+
+
+def _sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with path.open('rb') as f:
+        for block in iter(lambda: f.read(1 << 20), b''):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def checkpoint_paths(path: str | Path) -> tuple[Path, Path]:
+    """(tensors, metadata) paths for NAME, NAME.json or NAME.safetensors."""
+    path = Path(path)
+    stem = path.with_suffix('') if path.suffix in ('.json', '.safetensors') else path
+    return stem.with_name(stem.name + '.safetensors'), stem.with_name(stem.name + '.json')
+
+
+def save_checkpoint(path: str | Path, tensors: dict[str, torch.Tensor], meta: dict) -> None:
+    """Write both files atomically (tensors first, so a JSON always has its tensors)."""
+    tensor_path, meta_path = checkpoint_paths(path)
+    with atomic_output(tensor_path) as tmp:
+        save_file({k: v.detach().cpu().contiguous() for k, v in tensors.items()}, str(tmp))
+    record = {'format': FORMAT, 'format_version': FORMAT_VERSION, 'classes': list(CLASSES),
+              'skeleton': SKELETON, **meta, 'tensors_sha256': _sha256(tensor_path)}
+    with atomic_output(meta_path) as tmp:
+        tmp.write_text(json.dumps(record, indent=1, sort_keys=True) + '\n')
+
+
+def load_checkpoint(path: str | Path) -> tuple[dict[str, torch.Tensor], dict]:
+    """(tensors, metadata); a ValueError says why the pair cannot be used."""
+    tensor_path, meta_path = checkpoint_paths(path)
+    for p in (tensor_path, meta_path):
+        if not p.is_file():
+            raise ValueError(f'checkpoint file {p} not found')
+    try:
+        meta = json.loads(meta_path.read_text())
+    except json.JSONDecodeError as error:
+        raise ValueError(f'{meta_path} is not valid JSON: {error}') from None
+    if meta.get('format') != FORMAT or meta.get('format_version') != FORMAT_VERSION:
+        raise ValueError(f'{meta_path} is not a {FORMAT} v{FORMAT_VERSION} file')
+    if meta.get('tensors_sha256') != _sha256(tensor_path):
+        raise ValueError(f'{tensor_path.name} does not belong to {meta_path.name}: the tensor file '
+                         'was changed or replaced (SHA-256 mismatch)')
+    if meta.get('classes') != list(CLASSES):
+        raise ValueError(f'{meta_path.name} was trained for other classes: {meta.get("classes")}')
+    if meta.get('skeleton') != SKELETON:
+        raise ValueError(f'{meta_path.name} was trained for skeleton {meta.get("skeleton")!r}, '
+                         f'not {SKELETON!r}')
+    return load_file(str(tensor_path)), meta

@@ -1,0 +1,102 @@
+"""The Predictor: trained weights in, Layouts out, for any Trajectory (ARCHITECTURE §4.1).
+
+Inputs need not be room-centred or have the floor at z = 0: the window's horizontal offset and the
+floor height (from the feet unless the caller gives it) are taken out before the model and put back
+on the boxes after. The maximum-likelihood layout and any number of sampled layouts share one
+encoder pass; only the mixture decoders run per hypothesis.
+"""
+
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from p2r_ros.checkpoint import load_checkpoint
+from p2r_ros.layout import Layout, Prediction
+from p2r_ros.model import BoxOutputs, DecodeConfig, Encoding, P2RNet, P2RNetConfig, decode_boxes
+from p2r_ros.preprocess import model_input
+from p2r_ros.trajectory import Trajectory
+
+WEIGHTS_DIR = Path(__file__).resolve().parent / 'weights'
+DEFAULT_WEIGHTS = WEIGHTS_DIR / 'p2r_small'
+
+
+class Predictor:
+    """A P2R-Net with its decoding settings, ready for inference on one device."""
+
+    def __init__(self, model: P2RNet, decode_config: DecodeConfig, meta: dict | None = None) -> None:
+        self.model = model.eval()
+        self.decode_config = decode_config
+        self.meta = meta or {}
+        self.device = next(model.parameters()).device
+
+    @classmethod
+    def load(cls, path: str | Path | None = None, device: str = 'cpu') -> 'Predictor':
+        """The shipped default weights, or a checkpoint NAME(.json|.safetensors)."""
+        path = DEFAULT_WEIGHTS if path is None else Path(path)
+        tensors, meta = load_checkpoint(path)
+        model = P2RNet(P2RNetConfig.from_mapping(meta['model'], 'checkpoint model'))
+        try:
+            model.load_state_dict({k: v for k, v in tensors.items()
+                                   if not k.startswith('optimizer.')})
+        except RuntimeError as error:
+            raise ValueError(f'checkpoint {path} does not fit its own config: '
+                             f'{str(error).splitlines()[0]}') from None
+        return cls(model.to(device), DecodeConfig.from_mapping(meta['decode'], 'checkpoint decode'),
+                   meta)
+
+    @classmethod
+    def untrained(cls, preset: str = 'small', seed: int = 0) -> 'Predictor':
+        """A model with random weights of a preset: the real code path, for tests and benches."""
+        torch.manual_seed(seed)
+        config = P2RNetConfig.from_preset(preset)
+        return cls(P2RNet(config), DecodeConfig.from_preset(preset),
+                   {'preset': preset, 'model': asdict(config), 'untrained': True})
+
+    @property
+    def num_frames(self) -> int:
+        """Frames the model resamples every window to."""
+        return self.model.config.num_frames
+
+    def _encode(self, traj: Trajectory, floor: float | None) -> tuple[Encoding, np.ndarray]:
+        if not isinstance(traj, Trajectory):
+            raise ValueError(f'expected a Trajectory, got {type(traj).__name__}')
+        joints, mask, offset = model_input(traj.joints, traj.mask, traj.times_s, self.num_frames,
+                                           floor=floor)
+        with torch.no_grad():
+            enc = self.model.encode(torch.from_numpy(joints)[None].to(self.device),
+                                    torch.from_numpy(mask)[None].to(self.device))
+        return enc, offset
+
+    def _layout(self, out: BoxOutputs, enc: Encoding, offset: np.ndarray, traj: Trajectory,
+                threshold: float | None) -> Layout:
+        found = decode_boxes(out, enc.root, self.decode_config, mode='publish',
+                             threshold=threshold)[0]
+        boxes = found.boxes.copy()
+        boxes[:, :3] += offset
+        return Layout.from_arrays(boxes, found.labels, found.scores, traj.frame_id,
+                                  int(traj.timestamps_ns[-1]))
+
+    def predict(self, traj: Trajectory, floor: float | None = None,
+                threshold: float | None = None) -> Layout:
+        """The maximum-likelihood layout of a trajectory window."""
+        enc, offset = self._encode(traj, floor)
+        with torch.no_grad():
+            return self._layout(self.model.decode_ml(enc), enc, offset, traj, threshold)
+
+    def sample(self, traj: Trajectory, n: int = 10, seed: int = 0, floor: float | None = None,
+               threshold: float | None = None) -> list[Layout]:
+        """Sampled layouts (n of them), reproducible for a seed."""
+        return list(self.predict_with_samples(traj, n, seed, floor, threshold).samples)
+
+    def predict_with_samples(self, traj: Trajectory, n: int = 10, seed: int = 0,
+                             floor: float | None = None,
+                             threshold: float | None = None) -> Prediction:
+        """The ML layout and n sampled layouts from one encoder pass."""
+        enc, offset = self._encode(traj, floor)
+        with torch.no_grad():
+            ml = self._layout(self.model.decode_ml(enc), enc, offset, traj, threshold)
+            hypotheses = self.model.decode_samples(enc, n, seed) if n > 0 else []
+            samples = tuple(self._layout(h, enc, offset, traj, threshold) for h in hypotheses)
+        return Prediction(ml=ml, samples=samples)

@@ -1,0 +1,58 @@
+"""`p2r evaluate`: a checkpoint's scores on a split's test part, as JSON and markdown tables."""
+
+import json
+from pathlib import Path
+
+from p2r_ros.data import open_dataset
+from p2r_ros.evaluation import detect, evaluation_examples, ground_truth, score
+from p2r_ros.files import atomic_output
+from p2r_ros.predictor import Predictor
+
+# The paper's Table 1 (VirtualHome), for the markdown beside ours.
+PAPER_MAP_AT_05 = {'s1': 42.2, 's2': 35.3}
+
+
+def markdown_tables(report: dict, split: str) -> str:
+    """Per-class AP@0.5 and the headline numbers, in percent like the paper."""
+    classes = report['classes']
+    lines = ['| ' + ' | '.join(['metric', *classes]) + ' |', '|' + '---|' * (len(classes) + 1),
+             '| AP@0.5 | ' + ' | '.join(f'{100 * report["ap@0.5"][c]:.1f}' for c in classes) + ' |',
+             '| AP@0.25 | ' + ' | '.join(f'{100 * report["ap@0.25"][c]:.1f}' for c in classes)
+             + ' |', '',
+             '| | ours | paper |', '|---|---|---|',
+             f'| mAP@0.5 (ML layout) | {100 * report["map@0.5"]:.1f} | {PAPER_MAP_AT_05[split]} |',
+             f'| mAP@0.25 (ML layout) | {100 * report["map@0.25"]:.1f} | |']
+    if 'tmd' in report:
+        lines += [f'| MMD@0.5 (best whole run of {report["hypotheses"]}) | '
+                  f'{100 * report["mmd@0.5"]:.1f} | |',
+                  f'| MMD@0.5 (per-sequence best of {report["hypotheses"]}) | '
+                  f'{100 * report["mmd_best_of_n@0.5"]:.1f} | |',
+                  f'| TMD | {report["tmd"]:.2f} | |']
+    return '\n'.join(lines) + '\n'
+
+
+def evaluate_checkpoint(checkpoint: str | Path | None, data: str | Path, split: str,
+                        out: str | Path | None = None, hypotheses: int = 10, seed: int = 0,
+                        limit: int | None = None, progress: bool = True) -> dict:
+    """Score a checkpoint on `split`/test; write OUT.json and OUT.md when out is given."""
+    if split not in PAPER_MAP_AT_05:
+        raise ValueError(f'split must be s1 or s2, got {split!r}')
+    predictor = Predictor.load(checkpoint)
+    samples = list(open_dataset(data, f'{split}/test'))[:limit]
+    if not samples:
+        raise ValueError(f'{data}: split {split} has no test sequences')
+    examples = evaluation_examples(samples, predictor.num_frames)
+    ml, sampled_eval, sampled_pub = detect(predictor.model, examples, predictor.decode_config,
+                                           hypotheses=hypotheses, seed=seed, progress=progress)
+    report = score(ml, ground_truth(examples), sampled_eval, sampled_pub)
+    report.update({'split': split, 'sequences': len(samples), 'hypotheses': hypotheses,
+                   'checkpoint': str(checkpoint or 'shipped')})
+    report['markdown'] = markdown_tables(report, split)
+    if out is not None:
+        out = Path(out)
+        with atomic_output(out.with_suffix('.json')) as tmp:
+            tmp.write_text(json.dumps({k: v for k, v in report.items() if k != 'markdown'},
+                                      indent=1) + '\n')
+        with atomic_output(out.with_suffix('.md')) as tmp:
+            tmp.write_text(report['markdown'])
+    return report
