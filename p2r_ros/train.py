@@ -138,8 +138,6 @@ def train(data: str | Path, preset: str, out: str | Path, split_level: str = 's1
     model = P2RNet(model_config).to(device)
     optimizer = torch.optim.AdamW(model.parameters(), lr=train_config.lr,
                                   weight_decay=train_config.weight_decay)
-    milestones = [m for m in train_config.milestones if m < epochs] or [epochs]
-    scheduler = torch.optim.lr_scheduler.MultiStepLR(optimizer, milestones, train_config.gamma)
     history: list[dict] = []
     start_epoch, best_map = 0, -math.inf
     if resume:
@@ -148,8 +146,10 @@ def train(data: str | Path, preset: str, out: str | Path, split_level: str = 's1
                                if not k.startswith(_OPTIMIZER_PREFIX)})
         _restore_optimizer(optimizer, tensors, meta['optimizer'])
         start_epoch, best_map, history = meta['epoch'] + 1, meta['best_map'], meta['history']
-        for _ in range(start_epoch):
-            scheduler.step()
+    milestones = [m for m in train_config.milestones if m < epochs] or [epochs]
+    # A resumed optimiser carries its groups' initial_lr, which last_epoch > -1 needs.
+    scheduler = torch.optim.lr_scheduler.MultiStepLR(optimizer, milestones, train_config.gamma,
+                                                     last_epoch=start_epoch - 1)
     trained = torch.nn.parallel.DistributedDataParallel(model) if world > 1 else model
 
     examples = ExampleSet(train_samples, model_config.num_frames, AugmentConfig(), seed)
@@ -179,7 +179,7 @@ def train(data: str | Path, preset: str, out: str | Path, split_level: str = 's1
             losses['total'].backward()
             optimizer.step()
             for term in sums:
-                sums[term] += float(losses[term])
+                sums[term] += float(losses[term].detach())
             bar.set_postfix(loss=f'{sums["total"] / step:.3f}')
         scheduler.step()
         if rank != 0:

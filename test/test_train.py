@@ -1,0 +1,74 @@
+"""The training loop, checkpoints, resume and evaluation end to end on a tiny generated dataset."""
+
+import json
+
+import pytest
+
+from p2r_ros.checkpoint import load_checkpoint
+from p2r_ros.cli import main
+from p2r_ros.predictor import Predictor
+from p2r_ros.synth.dataset import default_options, generate_dataset
+from p2r_ros.trajectory import Trajectory
+
+
+@pytest.fixture(scope='module')
+def tiny_data(tmp_path_factory):
+    out = tmp_path_factory.mktemp('train') / 'data'
+    generate_dataset(out, default_options(24, rooms=6, seed=3), workers=1, progress=False)
+    return out
+
+
+def test_train_writes_checkpoints_and_resumes(tiny_data, tmp_path):
+    run = tmp_path / 'run'
+    first = main(['train', '--data', str(tiny_data), '--out', str(run), '--epochs', '1',
+                  '--max-train', '8', '--max-val', '4', '--quiet'])
+    assert first == 0
+    history = json.loads((run / 'history.json').read_text())
+    assert [h['epoch'] for h in history] == [0]
+    assert history[0]['loss']['total'] > 0 and 0.0 <= history[0]['val_map@0.5'] <= 1.0
+    _, meta = load_checkpoint(run / 'last')
+    assert meta['preset'] == 'small' and meta['epoch'] == 0
+    assert len(meta['data']['manifest_sha256']) == 64 and meta['classes'][0] == 'bed'
+    # A second run into the same directory needs --resume, and then continues the schedule.
+    assert main(['train', '--data', str(tiny_data), '--out', str(run), '--epochs', '2',
+                 '--max-train', '8', '--max-val', '4', '--quiet']) == 1
+    assert main(['train', '--data', str(tiny_data), '--out', str(run), '--epochs', '2',
+                 '--max-train', '8', '--max-val', '4', '--resume', '--quiet']) == 0
+    history = json.loads((run / 'history.json').read_text())
+    assert [h['epoch'] for h in history] == [0, 1]
+    best = Predictor.load(run / 'best')
+    assert best.meta['epoch'] in (0, 1)
+
+
+def test_evaluate_writes_the_tables(tiny_data, tmp_path, capsys):
+    run = tmp_path / 'run'
+    assert main(['train', '--data', str(tiny_data), '--out', str(run), '--epochs', '1',
+                 '--max-train', '8', '--max-val', '4', '--quiet']) == 0
+    assert main(['evaluate', '--checkpoint', str(run / 'best'), '--data', str(tiny_data),
+                 '--split', 's1', '--out', str(tmp_path / 'eval'), '--hypotheses', '3',
+                 '--quiet']) == 0
+    report = json.loads((tmp_path / 'eval.json').read_text())
+    assert report['hypotheses'] == 3 and report['sequences'] >= 1
+    assert report['tmd'] >= 1.0 and 0.0 <= report['map@0.5'] <= 1.0
+    assert set(report['ap@0.5']) == set(report['classes'])
+    markdown = (tmp_path / 'eval.md').read_text()
+    assert '| mAP@0.5 (ML layout) |' in markdown and '42.2' in markdown
+    assert 'TMD' in capsys.readouterr().out
+
+
+def test_predict_cli_writes_json(tiny_data, tmp_path, demo_joints_path):
+    run = tmp_path / 'run'
+    assert main(['train', '--data', str(tiny_data), '--out', str(run), '--epochs', '1',
+                 '--max-train', '8', '--max-val', '4', '--quiet']) == 0
+    out = tmp_path / 'pred.json'
+    assert main(['predict', str(demo_joints_path), '--layout', 'unity53', '--convention', 'unity',
+                 '--fps', '5', '--samples', '2', '--checkpoint', str(run / 'best'),
+                 '--out', str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert data['frame_id'] == 'world' and len(data['samples']) == 2
+    assert data['stamp_ns'] == 340 * 200_000_000
+    traj = Trajectory.from_array(__import__('numpy').load(demo_joints_path), fps=5.0,
+                                 layout='unity53', convention='unity')
+    expected = Predictor.load(run / 'best').predict(traj)
+    assert [b['label'] for b in data['ml']] == [b.label for b in expected.boxes]
+    assert main(['predict', str(demo_joints_path), '--out', str(out)]) == 1  # no --fps
