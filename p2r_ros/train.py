@@ -146,7 +146,9 @@ def train(data: str | Path, preset: str, out: str | Path, split_level: str = 's1
                                if not k.startswith(_OPTIMIZER_PREFIX)})
         _restore_optimizer(optimizer, tensors, meta['optimizer'])
         start_epoch, best_map, history = meta['epoch'] + 1, meta['best_map'], meta['history']
-    milestones = [m for m in train_config.milestones if m < epochs] or [epochs]
+    # A shorter or longer run than the preset's keeps the shape of its schedule.
+    scale = epochs / train_config.epochs
+    milestones = sorted({round(m * scale) for m in train_config.milestones} - {0}) or [epochs]
     # A resumed optimiser carries its groups' initial_lr, which last_epoch > -1 needs.
     scheduler = torch.optim.lr_scheduler.MultiStepLR(optimizer, milestones, train_config.gamma,
                                                      last_epoch=start_epoch - 1)
