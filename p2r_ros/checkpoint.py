@@ -13,7 +13,7 @@ import torch
 from safetensors.torch import load_file, save_file
 
 from p2r_ros.classes import CLASSES
-from p2r_ros.files import atomic_output
+from p2r_ros.files import atomic_output, read_versioned_json
 
 FORMAT = 'p2r_ros.checkpoint'
 FORMAT_VERSION = 1
@@ -52,12 +52,7 @@ def load_checkpoint(path: str | Path) -> tuple[dict[str, torch.Tensor], dict]:
     for p in (tensor_path, meta_path):
         if not p.is_file():
             raise ValueError(f'checkpoint file {p} not found')
-    try:
-        meta = json.loads(meta_path.read_text())
-    except json.JSONDecodeError as error:
-        raise ValueError(f'{meta_path} is not valid JSON: {error}') from None
-    if meta.get('format') != FORMAT or meta.get('format_version') != FORMAT_VERSION:
-        raise ValueError(f'{meta_path} is not a {FORMAT} v{FORMAT_VERSION} file')
+    meta = read_versioned_json(meta_path, FORMAT, FORMAT_VERSION)
     if meta.get('tensors_sha256') != _sha256(tensor_path):
         raise ValueError(f'{tensor_path.name} does not belong to {meta_path.name}: the tensor file '
                          'was changed or replaced (SHA-256 mismatch)')

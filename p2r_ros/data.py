@@ -7,7 +7,6 @@ of any size is read with the memory of one shard.
 """
 
 import io
-import json
 import zipfile
 from collections import OrderedDict
 from collections.abc import Sequence
@@ -15,6 +14,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from p2r_ros.files import read_versioned_json
 
 FORMAT = 'p2r_ros.dataset'
 FORMAT_VERSION = 1
@@ -171,13 +172,7 @@ def read_manifest(path: str | Path) -> dict:
     manifest_path = root / MANIFEST
     if not manifest_path.is_file():
         raise ValueError(f'{root} is not a p2r_ros dataset (no {MANIFEST})')
-    try:
-        manifest = json.loads(manifest_path.read_text())
-    except json.JSONDecodeError as error:
-        raise ValueError(f'{manifest_path} is not valid JSON: {error}') from None
-    if manifest.get('format') != FORMAT or manifest.get('format_version') != FORMAT_VERSION:
-        raise ValueError(f'{manifest_path} is not a {FORMAT} v{FORMAT_VERSION} manifest')
-    return manifest
+    return read_versioned_json(manifest_path, FORMAT, FORMAT_VERSION)
 
 
 def open_dataset(path: str | Path, split: str | None = None) -> Dataset:

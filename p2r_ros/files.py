@@ -1,5 +1,6 @@
 """Writing output files so that a failure never leaves one that looks complete."""
 
+import json
 import os
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -18,3 +19,15 @@ def atomic_output(path: str | Path) -> Iterator[Path]:
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
+
+
+def read_versioned_json(path: Path, fmt: str, version: int) -> dict:
+    """A JSON object stamped {"format": fmt, "format_version": version}, or a ValueError why not."""
+    try:
+        data = json.loads(path.read_text())
+    except json.JSONDecodeError as error:
+        raise ValueError(f'{path} is not valid JSON: {error}') from None
+    if not isinstance(data, dict) or data.get('format') != fmt \
+            or data.get('format_version') != version:
+        raise ValueError(f'{path} is not a {fmt} v{version} file')
+    return data
