@@ -13,7 +13,7 @@ setup(
     license='MIT',
     python_requires='>=3.10',
     packages=find_packages(exclude=['test', 'test.*']),
-    package_data={PACKAGE: ['config/*.yaml', 'weights/*.safetensors', 'weights/*.json']},
+    package_data={PACKAGE: ['weights/*.safetensors', 'weights/*.json']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),

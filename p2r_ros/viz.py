@@ -14,8 +14,10 @@ from p2r_ros.classes import CLASS_COLORS  # noqa: E402
 from p2r_ros.data import Sample  # noqa: E402
 from p2r_ros.files import atomic_output  # noqa: E402
 from p2r_ros.geometry import bev_corners  # noqa: E402
+from p2r_ros.layout import Prediction  # noqa: E402
 from p2r_ros.skeleton import BONES, ROOT  # noqa: E402
 from p2r_ros.synth.scene import ACTIONS  # noqa: E402
+from p2r_ros.trajectory import Trajectory  # noqa: E402
 
 CLUTTER_COLOR = (0.82, 0.82, 0.82)
 
@@ -86,6 +88,76 @@ def render_sample(sample: Sample, out: str | Path, title: str | None = None) -> 
     fig.suptitle(title or f'sequence {sample.sequence_id} in {sample.room_id} ({sample.room_kind}),'
                  f' {seconds:.0f} s at {sample.fps:g} fps, {len(targets)} targets; actions: {actions}',
                  fontsize=10)
+    fig.tight_layout()
+    with atomic_output(out) as tmp:
+        fig.savefig(tmp, format='png', dpi=110)
+    plt.close(fig)
+
+
+def stop_frames(pelvis: np.ndarray, times_s: np.ndarray, speed: float = 0.15,
+                min_s: float = 1.5) -> list[int]:
+    """Middle frames of the stretches where the pelvis moves slower than `speed` for `min_s`."""
+    step = np.linalg.norm(np.diff(pelvis[:, :2], axis=0), axis=-1) / np.diff(times_s)
+    slow = np.r_[step < speed, False]
+    frames, start = [], None
+    for i, is_slow in enumerate(slow):
+        if is_slow and start is None:
+            start = i
+        elif not is_slow and start is not None:
+            if times_s[i] - times_s[start] >= min_s:
+                frames.append((start + i) // 2)
+            start = None
+    return frames
+
+
+def render_prediction(traj: Trajectory, prediction: Prediction, out: str | Path,
+                      title: str = '', truth: Sample | None = None) -> None:
+    """Write a PNG of a prediction: top-down and side views of the trajectory coloured by time,
+    skeletons where the person stops, labelled maximum-likelihood boxes, faint sampled layouts,
+    and the ground truth dashed when known.
+    """
+    fig, (top, side) = plt.subplots(1, 2, figsize=(14, 6.5), gridspec_kw={'width_ratios': [1, 1.3]})
+    joints = np.where(traj.mask[..., None], traj.joints, np.nan)
+    pelvis = joints[:, ROOT]
+    t = traj.times_s
+    for sample in prediction.samples:
+        rows, _, _ = sample.arrays()
+        for box, corners in zip(sample.boxes, bev_corners(rows) if len(rows) else [], strict=True):
+            top.add_patch(Polygon(corners, closed=True, fill=False, linewidth=0.8, alpha=0.25,
+                                  edgecolor=CLASS_COLORS[box.label]))
+    if truth is not None:
+        for corners, label in zip(bev_corners(truth.target_boxes), truth.target_labels, strict=True):
+            top.add_patch(Polygon(corners, closed=True, fill=False, linestyle='--', linewidth=1.4,
+                                  edgecolor=CLASS_COLORS.get(label, CLUTTER_COLOR)))
+    rows, _, _ = prediction.ml.arrays()
+    for box, corners in zip(prediction.ml.boxes, bev_corners(rows) if len(rows) else [],
+                            strict=True):
+        color = CLASS_COLORS[box.label]
+        top.add_patch(Polygon(corners, closed=True, facecolor=color, alpha=0.55, edgecolor='black',
+                              linewidth=1.2, zorder=3))
+        top.annotate(f'{box.label} {box.score:.2f}', corners.mean(axis=0), fontsize=7,
+                     ha='center', va='center', zorder=6)
+        half = np.abs(corners[:, 0] - box.center[0]).max()
+        side.add_patch(plt.Rectangle((box.center[0] - half, box.center[2] - box.size[2] / 2),
+                                     2 * half, box.size[2], facecolor=color, alpha=0.35,
+                                     edgecolor='black', linewidth=0.6))
+    path = top.scatter(pelvis[:, 0], pelvis[:, 1], c=t, cmap='viridis', s=6, zorder=4)
+    fig.colorbar(path, ax=top, label='time (s)', shrink=0.8)
+    side.scatter(pelvis[:, 0], pelvis[:, 2], c=t, cmap='viridis', s=4)
+    finite = np.isfinite(pelvis[:, 0])
+    for f in stop_frames(pelvis[finite], t[finite]):
+        frame = np.flatnonzero(finite)[f]
+        _draw_skeleton(top, joints[frame], (0, 1), 'crimson')
+        _draw_skeleton(side, joints[frame], (0, 2), 'crimson')
+    lo = np.nanmin(pelvis[:, :2], axis=0) - 1.5
+    hi = np.nanmax(pelvis[:, :2], axis=0) + 1.5
+    floor = float(np.nanmin(joints[..., 2]))
+    top.set(xlim=(lo[0], hi[0]), ylim=(lo[1], hi[1]), aspect='equal', xlabel='x (m)',
+            ylabel='y (m)', title='top-down: ML boxes filled, samples faint, truth dashed')
+    side.set(xlim=(lo[0], hi[0]), ylim=(floor - 0.05, floor + 2.2), aspect='equal',
+             xlabel='x (m)', ylabel='z (m)', title='side (looking along +y)')
+    fig.suptitle(title or f'{len(prediction.ml)} boxes in the maximum-likelihood layout, '
+                 f'{len(prediction.samples)} sampled layouts, {traj.duration_s:.0f} s', fontsize=10)
     fig.tight_layout()
     with atomic_output(out) as tmp:
         fig.savefig(tmp, format='png', dpi=110)

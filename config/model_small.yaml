@@ -1,0 +1,50 @@
+# P2R-Net sized for CPUs, the shipped default: 4 x 32-channel ST-GCN blocks, 256 frames, 296 k
+# parameters (paper: 1.38 M on our 22 joints). Measured on one core (torch.set_num_threads(1)):
+# maximum-likelihood layout of a window (encode + decode + NMS) 14-15 ms, 10 sampled layouts
+# 34-36 ms; a training step of batch 8 takes 0.28-0.31 s on 2 cores (paper preset: 12-20 s).
+model:
+  num_frames: 256           # N: the window is resampled to this many frames
+  pose_channels: 32         # d1
+  temporal_neighbours: 20   # k: root displacements to frames -k/2 .. k/2-1
+  gcn_blocks: 4
+  gcn_channels: 32
+  temporal_kernel: 3
+  max_hop: 2                # K = 5 adjacency kernels
+  frame_channels: 128       # d2
+  num_seeds: 256            # M
+  seed_time_share: 0.5      # half the seeds even in time, half even in root arc length
+  seed_min_path: 0.05       # m: shorter root paths count as standing still
+  num_proposals: 64         # V
+  cluster_radius: 0.3       # m, ball query
+  cluster_size: 16
+  head_channels: 64
+  num_modes: 50             # P
+  num_draws: 10             # N_s: draws averaged into one sampled hypothesis
+train:
+  # One epoch of 2000 training sequences is 250 steps, ~70 s on 2 cores: 60 epochs is ~1.2 h of
+  # steps, ~1.5 h with data loading and validation. Scale epochs with the dataset size.
+  batch_size: 8
+  lr: 1.0e-3
+  weight_decay: 0.0
+  epochs: 60
+  milestones: [40, 52]
+  gamma: 0.1
+loss:
+  vote_weight: 10.0
+  objectness_weight: 5.0
+  center_weight: 10.0
+  size_weight: 10.0
+  heading_weight: 10.0
+  class_weight: 1.0
+  vote_distance: 1.0        # t_d, m
+  near_threshold: 0.3       # m
+  far_threshold: 0.6        # m
+  negative_weight: 0.1
+  positive_weight: 0.9
+decode:
+  min_size: 0.01            # m
+  max_size: 10.0            # m
+  root_margin: 1.0          # m: keep a box only if some root position is within it grown by this
+  nms_iou: 0.1              # class-agnostic, axis-aligned hulls
+  publish_threshold: 0.5    # objectness of published layouts (t_o)
+  eval_threshold: 0.05      # objectness of evaluated detections

@@ -1,0 +1,109 @@
+import numpy as np
+import pytest
+import torch
+
+from p2r_ros.checkpoint import load_checkpoint, save_checkpoint
+from p2r_ros.predictor import Predictor
+from p2r_ros.trajectory import Trajectory
+
+
+@pytest.fixture(scope='module')
+def predictor():
+    return Predictor.untrained('small', seed=3)
+
+
+@pytest.fixture(scope='module')
+def demo(demo_joints_path):
+    return Trajectory.from_array(np.load(demo_joints_path), fps=5.0, layout='unity53',
+                                 convention='unity')
+
+
+def shifted(traj, offset):
+    return Trajectory(joints=traj.joints + np.asarray(offset, dtype=np.float32), mask=traj.mask,
+                      timestamps_ns=traj.timestamps_ns, frame_id=traj.frame_id)
+
+
+def test_boxes_follow_the_trajectory_wherever_it_is(predictor, demo):
+    base = predictor.predict(demo, threshold=0.0)
+    assert len(base) > 0
+    moved = predictor.predict(shifted(demo, [12.0, -30.0, 2.5]), threshold=0.0)
+    a, la, sa = base.arrays()
+    b, lb, sb = moved.arrays()
+    np.testing.assert_allclose(b[:, :3] - a[:, :3], np.tile([12.0, -30.0, 2.5], (len(a), 1)),
+                               atol=1e-3)
+    np.testing.assert_allclose(b[:, 3:], a[:, 3:], atol=1e-4)
+    assert la.tolist() == lb.tolist()
+    np.testing.assert_allclose(sa, sb, atol=1e-5)
+
+
+def test_layout_carries_frame_and_newest_stamp(predictor, demo):
+    layout = predictor.predict(demo, threshold=0.0)
+    assert layout.frame_id == 'world' and layout.stamp_ns == demo.timestamps_ns[-1]
+    scores = [b.score for b in layout.boxes]
+    assert scores == sorted(scores, reverse=True)
+
+
+def boxes_of(layouts):
+    return [layout.arrays()[0].tolist() for layout in layouts]
+
+
+def test_samples_reproducible_per_seed_and_different_across_seeds(predictor, demo):
+    one = predictor.sample(demo, n=3, seed=5, threshold=0.0)
+    again = predictor.sample(demo, n=3, seed=5, threshold=0.0)
+    other = predictor.sample(demo, n=3, seed=6, threshold=0.0)
+    assert len(one) == 3
+    assert boxes_of(one) == boxes_of(again)
+    assert boxes_of(one) != boxes_of(other)
+
+
+def test_samples_share_one_encoder_pass(predictor, demo, monkeypatch):
+    calls = []
+    original = predictor.model.encode
+    monkeypatch.setattr(predictor.model, 'encode', lambda *a, **k: calls.append(1) or original(*a, **k))
+    prediction = predictor.predict_with_samples(demo, n=10, seed=0)
+    assert len(prediction.samples) == 10 and len(calls) == 1
+
+
+def test_missing_joints_still_predict(predictor, demo):
+    joints = demo.joints.copy()
+    joints[:, 20:22] = np.nan  # no wrists at all, as from a tracker that loses the hands
+    joints[::7, 0] = np.nan  # and a pelvis that drops out now and then
+    traj = Trajectory.from_array(joints, fps=5.0)
+    layout = predictor.predict(traj, threshold=0.0)
+    assert all(np.isfinite(b.as_array()).all() for b in layout.boxes)
+
+
+@pytest.mark.parametrize('joints, message', [
+    (np.full((10, 22, 3), np.nan), 'pelvis is missing'),
+    (np.zeros((1, 22, 3)), 'at least 2 frames'),
+])
+def test_bad_windows_raise_clear_errors(predictor, joints, message):
+    with pytest.raises(ValueError, match=message):
+        predictor.predict(Trajectory.from_array(joints, fps=30.0))
+
+
+def test_not_a_trajectory_is_refused(predictor):
+    with pytest.raises(ValueError, match='expected a Trajectory'):
+        predictor.predict(np.zeros((10, 22, 3)))
+
+
+def test_a_loaded_checkpoint_predicts_exactly_like_its_model(predictor, demo, tmp_path):
+    meta = {'model': predictor.meta['model'], 'decode': predictor.decode_config.__dict__.copy()}
+    save_checkpoint(tmp_path / 'ckpt', predictor.model.state_dict(), meta)
+    loaded = Predictor.load(tmp_path / 'ckpt.json')
+    for a, b in zip(predictor.predict_with_samples(demo, 4, seed=2, threshold=0.0).samples,
+                    loaded.predict_with_samples(demo, 4, seed=2, threshold=0.0).samples,
+                    strict=True):
+        assert a == b
+    assert predictor.predict(demo, threshold=0.0) == loaded.predict(demo, threshold=0.0)
+
+
+def test_a_mismatched_checkpoint_pair_is_refused(predictor, tmp_path):
+    meta = {'model': predictor.meta['model'], 'decode': predictor.decode_config.__dict__.copy()}
+    save_checkpoint(tmp_path / 'a', predictor.model.state_dict(), meta)
+    save_checkpoint(tmp_path / 'b', {'x': torch.zeros(3)}, meta)
+    (tmp_path / 'b.safetensors').replace(tmp_path / 'a.safetensors')
+    with pytest.raises(ValueError, match='does not belong'):
+        load_checkpoint(tmp_path / 'a')
+    with pytest.raises(ValueError, match='not found'):
+        Predictor.load(tmp_path / 'missing')
