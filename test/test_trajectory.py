@@ -48,3 +48,14 @@ def test_bad_arguments_are_named(kwargs, message):
 def test_millimetres_are_refused():
     with pytest.raises(ValueError, match='millimetres'):
         Trajectory.from_array(np.full((5, 22, 3), 1500.0), fps=30.0)
+
+
+def test_public_api_imports_from_the_package():
+    import p2r_ros
+
+    assert p2r_ros.Trajectory is Trajectory
+    from p2r_ros import Predictor
+    from p2r_ros.predictor import Predictor as Direct
+    assert Predictor is Direct
+    with pytest.raises(AttributeError):
+        p2r_ros.Nothing  # noqa: B018
