@@ -35,6 +35,7 @@ from p2r_ros.model import (
     compute_loss,
     count_parameters,
 )
+from p2r_ros.viz import plot_history
 
 _OPTIMIZER_PREFIX = 'optimizer.'
 
@@ -211,6 +212,7 @@ def train(data: str | Path, preset: str, out: str | Path, split_level: str = 's1
             {**base, 'best_map': best_map, 'optimizer': opt_meta}))
         with atomic_output(out / 'history.json') as tmp:
             tmp.write_text(json.dumps(history, indent=1) + '\n')
+        plot_history(history, out / 'curves.png')
     if world > 1:
         dist.destroy_process_group()
     return history[-1] if history else {}

@@ -25,6 +25,7 @@ def test_train_writes_checkpoints_and_resumes(tiny_data, tmp_path):
     assert first == 0
     history = json.loads((run / 'history.json').read_text())
     assert [h['epoch'] for h in history] == [0]
+    assert (run / 'curves.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
     assert history[0]['loss']['total'] > 0 and 0.0 <= history[0]['val_map@0.5'] <= 1.0
     _, meta = load_checkpoint(run / 'last')
     assert meta['preset'] == 'small' and meta['epoch'] == 0
