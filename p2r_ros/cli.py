@@ -69,6 +69,11 @@ def _predict(args: argparse.Namespace) -> None:
     prediction = predictor.predict_with_samples(traj, n=args.samples, seed=args.seed,
                                                 floor=args.floor)
     prediction.write_json(args.out)
+    if args.render:
+        from p2r_ros.viz import render_prediction
+
+        render_prediction(traj, prediction, args.render, title=f'{Path(args.input).name}: '
+                          f'{len(prediction.ml)} boxes (ML), {len(prediction.samples)} samples')
     print(f'{len(prediction.ml)} boxes in the maximum-likelihood layout, {len(prediction.samples)}'
           f' sampled layouts, written to {args.out}')
     for box in prediction.ml.boxes:
@@ -175,6 +180,7 @@ def build_parser() -> argparse.ArgumentParser:
     pr.add_argument('--seed', type=int, default=0, help='seed of the sampled layouts')
     pr.add_argument('--floor', type=float, help='floor height (default: estimated from the feet)')
     pr.add_argument('--checkpoint', help='checkpoint (default: the shipped weights)')
+    pr.add_argument('--render', help='also draw the layout over the trajectory into this PNG')
     pr.set_defaults(run=_predict)
 
     demo = commands.add_parser(

@@ -64,7 +64,8 @@ def test_predict_cli_writes_json(tiny_data, tmp_path, demo_joints_path):
     out = tmp_path / 'pred.json'
     assert main(['predict', str(demo_joints_path), '--layout', 'unity53', '--convention', 'unity',
                  '--fps', '5', '--samples', '2', '--checkpoint', str(run / 'best'),
-                 '--out', str(out)]) == 0
+                 '--out', str(out), '--render', str(tmp_path / 'pred.png')]) == 0
+    assert (tmp_path / 'pred.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
     data = json.loads(out.read_text())
     assert data['frame_id'] == 'world' and len(data['samples']) == 2
     assert data['stamp_ns'] == 340 * 200_000_000
