@@ -65,11 +65,12 @@ def manifest_hash(data: Path) -> str:
 
 def checkpoint_meta(preset: str, model_config: P2RNetConfig, train_config: TrainConfig,
                     loss_config: LossConfig, decode_config: DecodeConfig, data: Path,
-                    split_level: str, extra: dict) -> dict:
+                    split_level: str, data_counts: dict, extra: dict) -> dict:
     """The JSON half of a checkpoint (ARCHITECTURE §4.5)."""
     return {'preset': preset, 'model': asdict(model_config), 'train': asdict(train_config),
             'loss': asdict(loss_config), 'decode': asdict(decode_config),
-            'data': {'path': str(data), 'manifest_sha256': manifest_hash(data), 'split': split_level},
+            'data': {'path': str(data), 'manifest_sha256': manifest_hash(data), 'split': split_level,
+                     **data_counts},
             **extra}
 
 
@@ -132,6 +133,7 @@ def train(data: str | Path, preset: str, out: str | Path, split_level: str = 's1
         raise ValueError(f'{data}: split {split_level} needs training and validation sequences')
     if out.exists() and any(out.iterdir()) and not resume:
         raise ValueError(f'{out} is not empty; pass --resume to continue the run there')
+    counts = {'train_sequences': len(train_samples), 'val_sequences': len(val_samples)}
     rank, world, device = _distributed()
     torch.manual_seed(seed + rank)
     out.mkdir(parents=True, exist_ok=True)
@@ -205,11 +207,11 @@ def train(data: str | Path, preset: str, out: str | Path, split_level: str = 's1
             best_map = val['map@0.5']
             save_checkpoint(out / 'best', model.state_dict(), checkpoint_meta(
                 preset, model_config, train_config, loss_config, decode_config, data, split_level,
-                {**base, 'best_map': best_map}))
+                counts, {**base, 'best_map': best_map}))
         opt_tensors, opt_meta = _optimizer_tensors(optimizer)
         save_checkpoint(out / 'last', {**model.state_dict(), **opt_tensors}, checkpoint_meta(
             preset, model_config, train_config, loss_config, decode_config, data, split_level,
-            {**base, 'best_map': best_map, 'optimizer': opt_meta}))
+            counts, {**base, 'best_map': best_map, 'optimizer': opt_meta}))
         with atomic_output(out / 'history.json') as tmp:
             tmp.write_text(json.dumps(history, indent=1) + '\n')
         plot_history(history, out / 'curves.png')

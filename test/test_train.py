@@ -30,6 +30,7 @@ def test_train_writes_checkpoints_and_resumes(tiny_data, tmp_path):
     _, meta = load_checkpoint(run / 'last')
     assert meta['preset'] == 'small' and meta['epoch'] == 0
     assert len(meta['data']['manifest_sha256']) == 64 and meta['classes'][0] == 'bed'
+    assert meta['data']['train_sequences'] == 8 and meta['data']['val_sequences'] == 4
     # A second run into the same directory needs --resume, and then continues the schedule.
     assert main(['train', '--data', str(tiny_data), '--out', str(run), '--epochs', '2',
                  '--max-train', '8', '--max-val', '4', '--quiet']) == 1
