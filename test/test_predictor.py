@@ -107,3 +107,17 @@ def test_a_mismatched_checkpoint_pair_is_refused(predictor, tmp_path):
         load_checkpoint(tmp_path / 'a')
     with pytest.raises(ValueError, match='not found'):
         Predictor.load(tmp_path / 'missing')
+
+
+def test_shipped_weights_load_and_find_furniture_along_the_demo(demo):
+    shipped = Predictor.load()
+    assert shipped.meta['preset'] == 'small' and shipped.meta['data']['split'] == 's1'
+    prediction = shipped.predict_with_samples(demo, n=3, seed=0)
+    boxes, labels, scores = prediction.ml.arrays()
+    assert len(boxes) >= 1 and ((scores > 0) & (scores <= 1)).all()
+    # Every published box is a plausible piece of furniture near where the person went.
+    assert ((boxes[:, 3:6] > 0.05) & (boxes[:, 3:6] < 4.0)).all()
+    pelvis = demo.joints[:, 0]
+    nearest = np.linalg.norm(boxes[:, None, :2] - pelvis[None, :, :2], axis=-1).min(axis=1)
+    assert (nearest < 2.0).all()
+    assert len(prediction.samples) == 3
