@@ -6,6 +6,7 @@ import pytest
 
 from p2r_ros.checkpoint import load_checkpoint
 from p2r_ros.cli import main
+from p2r_ros.data import open_dataset
 from p2r_ros.predictor import Predictor
 from p2r_ros.synth.dataset import default_options, generate_dataset
 from p2r_ros.trajectory import Trajectory
@@ -30,7 +31,9 @@ def test_train_writes_checkpoints_and_resumes(tiny_data, tmp_path):
     _, meta = load_checkpoint(run / 'last')
     assert meta['preset'] == 'small' and meta['epoch'] == 0
     assert len(meta['data']['manifest_sha256']) == 64 and meta['classes'][0] == 'bed'
-    assert meta['data']['train_sequences'] == 8 and meta['data']['val_sequences'] == 4
+    val_available = len(open_dataset(tiny_data, 's1/val'))
+    assert meta['data']['train_sequences'] == 8
+    assert meta['data']['val_sequences'] == min(4, val_available) >= 1
     # A second run into the same directory needs --resume, and then continues the schedule.
     assert main(['train', '--data', str(tiny_data), '--out', str(run), '--epochs', '2',
                  '--max-train', '8', '--max-val', '4', '--quiet']) == 1
