@@ -8,6 +8,8 @@ import argparse
 import sys
 from pathlib import Path
 
+import numpy as np
+
 
 def _generate(args: argparse.Namespace) -> None:
     from p2r_ros.synth.dataset import default_options, generate_dataset
@@ -83,17 +85,34 @@ def _predict(args: argparse.Namespace) -> None:
 
 def _demo(args: argparse.Namespace) -> None:
     from p2r_ros.data import open_dataset
+    from p2r_ros.predictor import Predictor
     from p2r_ros.synth.card import write_card
     from p2r_ros.synth.dataset import default_options, generate_dataset
-    from p2r_ros.viz import render_sample
+    from p2r_ros.trajectory import Trajectory
+    from p2r_ros.viz import render_prediction, render_sample
 
     out = Path(args.out)
     data = out / 'dataset'
     manifest = generate_dataset(data, default_options(args.sequences, seed=args.seed),
                                 workers=args.workers, force=True)
     print(write_card(data, manifest), end='')
-    render_sample(open_dataset(data)[0], out / 'sample.png')
-    print(f'\ndemo dataset in {data}; a rendered sequence in {out / "sample.png"}')
+    sample = open_dataset(data)[0]
+    render_sample(sample, out / 'sample.png')
+    # The shipped model on a sequence it never saw (the demo's seed differs from training's).
+    traj = Trajectory.from_array(sample.joints, fps=sample.fps)
+    prediction = Predictor.load().predict_with_samples(traj, n=10, seed=args.seed)
+    prediction.write_json(out / 'layout.json')
+    render_prediction(traj, prediction, out / 'layout.png', truth=sample)
+    print('\n| target | interaction | predicted as (nearest ML box within 1 m) |\n|---|---|---|')
+    boxes = prediction.ml.arrays()[0]
+    for box, label, kind in zip(sample.target_boxes, sample.target_labels,
+                                sample.target_interactions, strict=True):
+        distance = np.linalg.norm(boxes[:, :2] - box[:2], axis=1) if len(boxes) else np.zeros(0)
+        found = (f'{prediction.ml.boxes[int(distance.argmin())].label} at '
+                 f'{distance.min():.2f} m' if len(distance) and distance.min() < 1.0 else '-')
+        print(f'| {label} | {kind} | {found} |')
+    print(f'\ndemo dataset in {data}; the sequence in {out / "sample.png"}; the shipped model\'s '
+          f'layout in {out / "layout.json"} and {out / "layout.png"} (ground truth dashed)')
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -185,7 +204,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     demo = commands.add_parser(
         'demo', help='show what p2r_ros does on a small generated example',
-        description='Generate a small dataset, print its card and render a sequence.')
+        description='Generate a small dataset, print its card, render a sequence and the'
+                    ' layout the shipped model infers from it, against the ground truth.')
     demo.add_argument('--out', default='out/demo', help='output directory (default out/demo)')
     demo.add_argument('--sequences', type=int, default=20, help='sequences to generate')
     demo.add_argument('--seed', type=int, default=0, help='random seed')
