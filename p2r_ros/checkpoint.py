@@ -18,6 +18,8 @@ from p2r_ros.files import atomic_output, read_versioned_json
 FORMAT = 'p2r_ros.checkpoint'
 FORMAT_VERSION = 1
 SKELETON = 'smpl22'
+# Training checkpoints (`last`) carry the optimiser state under this prefix beside the weights.
+OPTIMIZER_PREFIX = 'optimizer.'
 
 
 def _sha256(path: Path) -> str:
@@ -62,3 +64,8 @@ def load_checkpoint(path: str | Path) -> tuple[dict[str, torch.Tensor], dict]:
         raise ValueError(f'{meta_path.name} was trained for skeleton {meta.get("skeleton")!r}, '
                          f'not {SKELETON!r}')
     return load_file(str(tensor_path)), meta
+
+
+def model_tensors(tensors: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """The network weights of a checkpoint, without any optimiser state."""
+    return {k: v for k, v in tensors.items() if not k.startswith(OPTIMIZER_PREFIX)}

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from p2r_ros.checkpoint import load_checkpoint
+from p2r_ros.checkpoint import load_checkpoint, model_tensors
 from p2r_ros.layout import Layout, Prediction
 from p2r_ros.model import BoxOutputs, DecodeConfig, Encoding, P2RNet, P2RNetConfig, decode_boxes
 from p2r_ros.preprocess import model_input
@@ -38,8 +38,7 @@ class Predictor:
         tensors, meta = load_checkpoint(path)
         model = P2RNet(P2RNetConfig.from_mapping(meta['model'], 'checkpoint model'))
         try:
-            model.load_state_dict({k: v for k, v in tensors.items()
-                                   if not k.startswith('optimizer.')})
+            model.load_state_dict(model_tensors(tensors))
         except RuntimeError as error:
             raise ValueError(f'checkpoint {path} does not fit its own config: '
                              f'{str(error).splitlines()[0]}') from None

@@ -21,7 +21,7 @@ from torch.utils.data import DataLoader, DistributedSampler
 from tqdm import tqdm
 
 from p2r_ros.augment import AugmentConfig, make_example
-from p2r_ros.checkpoint import load_checkpoint, save_checkpoint
+from p2r_ros.checkpoint import OPTIMIZER_PREFIX, load_checkpoint, model_tensors, save_checkpoint
 from p2r_ros.data import MANIFEST, Sample, open_dataset
 from p2r_ros.evaluation import detect, evaluation_examples, ground_truth, score
 from p2r_ros.files import atomic_output
@@ -36,8 +36,6 @@ from p2r_ros.model import (
     count_parameters,
 )
 from p2r_ros.viz import plot_history
-
-_OPTIMIZER_PREFIX = 'optimizer.'
 
 
 class ExampleSet(torch.utils.data.Dataset):
@@ -95,7 +93,7 @@ def _optimizer_tensors(optimizer: torch.optim.Optimizer) -> tuple[dict[str, torc
     for index, values in state['state'].items():
         for key, value in values.items():
             if torch.is_tensor(value) and value.ndim > 0:
-                tensors[f'{_OPTIMIZER_PREFIX}{index}.{key}'] = value
+                tensors[f'{OPTIMIZER_PREFIX}{index}.{key}'] = value
             else:
                 scalars[f'{index}.{key}'] = float(value)
     return tensors, {'scalars': scalars, 'param_groups': state['param_groups']}
@@ -105,8 +103,8 @@ def _restore_optimizer(optimizer: torch.optim.Optimizer, tensors: dict[str, torc
                        saved: dict) -> None:
     state: dict[int, dict] = {}
     for name, value in tensors.items():
-        if name.startswith(_OPTIMIZER_PREFIX):
-            index, key = name[len(_OPTIMIZER_PREFIX):].split('.', 1)
+        if name.startswith(OPTIMIZER_PREFIX):
+            index, key = name[len(OPTIMIZER_PREFIX):].split('.', 1)
             state.setdefault(int(index), {})[key] = value
     for name, value in saved['scalars'].items():
         index, key = name.split('.', 1)
@@ -117,7 +115,7 @@ def _restore_optimizer(optimizer: torch.optim.Optimizer, tensors: dict[str, torc
 def train(data: str | Path, preset: str, out: str | Path, split_level: str = 's1',
           epochs: int | None = None, resume: bool = False, seed: int = 0,
           max_train: int | None = None, max_val: int | None = None, workers: int = 0,
-          progress: bool = True) -> dict:
+          init: str | Path | None = None, progress: bool = True) -> dict:
     """Train a preset on a dataset split level ('s1' or 's2'); return the final history entry."""
     data, out = Path(data), Path(out)
     if split_level not in ('s1', 's2'):
@@ -133,7 +131,8 @@ def train(data: str | Path, preset: str, out: str | Path, split_level: str = 's1
         raise ValueError(f'{data}: split {split_level} needs training and validation sequences')
     if out.exists() and any(out.iterdir()) and not resume:
         raise ValueError(f'{out} is not empty; pass --resume to continue the run there')
-    counts = {'train_sequences': len(train_samples), 'val_sequences': len(val_samples)}
+    counts = {'train_sequences': len(train_samples), 'val_sequences': len(val_samples),
+              'init': None if init is None else str(init)}
     rank, world, device = _distributed()
     torch.manual_seed(seed + rank)
     out.mkdir(parents=True, exist_ok=True)
@@ -145,10 +144,14 @@ def train(data: str | Path, preset: str, out: str | Path, split_level: str = 's1
     start_epoch, best_map = 0, -math.inf
     if resume:
         tensors, meta = load_checkpoint(out / 'last')
-        model.load_state_dict({k: v for k, v in tensors.items()
-                               if not k.startswith(_OPTIMIZER_PREFIX)})
+        model.load_state_dict(model_tensors(tensors))
         _restore_optimizer(optimizer, tensors, meta['optimizer'])
         start_epoch, best_map, history = meta['epoch'] + 1, meta['best_map'], meta['history']
+    elif init is not None:  # continue from earlier weights (of the same preset) with a fresh schedule
+        tensors, meta = load_checkpoint(init)
+        if meta.get('model') != asdict(model_config):
+            raise ValueError(f'--init {init} was trained with other model sizes than preset {preset!r}')
+        model.load_state_dict(model_tensors(tensors))
     # A shorter or longer run than the preset's keeps the shape of its schedule.
     scale = epochs / train_config.epochs
     milestones = sorted({round(m * scale) for m in train_config.milestones} - {0}) or [epochs]

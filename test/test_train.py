@@ -78,3 +78,15 @@ def test_predict_cli_writes_json(tiny_data, tmp_path, demo_joints_path):
     expected = Predictor.load(run / 'best').predict(traj)
     assert [b['label'] for b in data['ml']] == [b.label for b in expected.boxes]
     assert main(['predict', str(demo_joints_path), '--out', str(out)]) == 1  # no --fps
+
+
+def test_init_starts_from_earlier_weights_of_the_same_preset(tiny_data, tmp_path):
+    first, second = tmp_path / 'first', tmp_path / 'second'
+    args = ['--data', str(tiny_data), '--epochs', '1', '--max-train', '8', '--max-val', '4',
+            '--quiet']
+    assert main(['train', '--out', str(first), *args]) == 0
+    assert main(['train', '--out', str(second), '--init', str(first / 'best'), *args]) == 0
+    _, meta = load_checkpoint(second / 'last')
+    assert meta['data']['init'] == str(first / 'best')
+    assert main(['train', '--out', str(tmp_path / 'third'), '--init', str(first / 'best'),
+                 '--preset', 'paper', *args]) == 1
