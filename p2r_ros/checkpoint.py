@@ -5,7 +5,6 @@ trained for, the hash of the training data's manifest, the metrics at save time,
 of its tensor file, so a JSON can never be paired with the wrong tensors unnoticed.
 """
 
-import hashlib
 import json
 from pathlib import Path
 
@@ -13,21 +12,13 @@ import torch
 from safetensors.torch import load_file, save_file
 
 from p2r_ros.classes import CLASSES
-from p2r_ros.files import atomic_output, read_versioned_json
+from p2r_ros.files import atomic_output, read_versioned_json, sha256_file
 
 FORMAT = 'p2r_ros.checkpoint'
 FORMAT_VERSION = 1
 SKELETON = 'smpl22'
 # Training checkpoints (`last`) carry the optimiser state under this prefix beside the weights.
 OPTIMIZER_PREFIX = 'optimizer.'
-
-
-def _sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with path.open('rb') as f:
-        for block in iter(lambda: f.read(1 << 20), b''):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 def checkpoint_paths(path: str | Path) -> tuple[Path, Path]:
@@ -43,7 +34,7 @@ def save_checkpoint(path: str | Path, tensors: dict[str, torch.Tensor], meta: di
     with atomic_output(tensor_path) as tmp:
         save_file({k: v.detach().cpu().contiguous() for k, v in tensors.items()}, str(tmp))
     record = {'format': FORMAT, 'format_version': FORMAT_VERSION, 'classes': list(CLASSES),
-              'skeleton': SKELETON, **meta, 'tensors_sha256': _sha256(tensor_path)}
+              'skeleton': SKELETON, **meta, 'tensors_sha256': sha256_file(tensor_path)}
     with atomic_output(meta_path) as tmp:
         tmp.write_text(json.dumps(record, indent=1, sort_keys=True) + '\n')
 
@@ -55,7 +46,7 @@ def load_checkpoint(path: str | Path) -> tuple[dict[str, torch.Tensor], dict]:
         if not p.is_file():
             raise ValueError(f'checkpoint file {p} not found')
     meta = read_versioned_json(meta_path, FORMAT, FORMAT_VERSION)
-    if meta.get('tensors_sha256') != _sha256(tensor_path):
+    if meta.get('tensors_sha256') != sha256_file(tensor_path):
         raise ValueError(f'{tensor_path.name} does not belong to {meta_path.name}: the tensor file '
                          'was changed or replaced (SHA-256 mismatch)')
     if meta.get('classes') != list(CLASSES):

@@ -1,5 +1,6 @@
 """Writing output files so that a failure never leaves one that looks complete."""
 
+import hashlib
 import json
 import os
 from collections.abc import Iterator
@@ -31,3 +32,12 @@ def read_versioned_json(path: Path, fmt: str, version: int) -> dict:
             or data.get('format_version') != version:
         raise ValueError(f'{path} is not a {fmt} v{version} file')
     return data
+
+
+def sha256_file(path: Path) -> str:
+    """Hex SHA-256 of a file's bytes, read in blocks."""
+    digest = hashlib.sha256()
+    with Path(path).open('rb') as f:
+        for block in iter(lambda: f.read(1 << 20), b''):
+            digest.update(block)
+    return digest.hexdigest()

@@ -24,7 +24,7 @@ from p2r_ros.augment import AugmentConfig, make_example
 from p2r_ros.checkpoint import OPTIMIZER_PREFIX, load_checkpoint, model_tensors, save_checkpoint
 from p2r_ros.data import MANIFEST, Sample, open_dataset
 from p2r_ros.evaluation import detect, evaluation_examples, ground_truth, score
-from p2r_ros.files import atomic_output
+from p2r_ros.files import atomic_output, sha256_file
 from p2r_ros.model import (
     LOSS_TERMS,
     DecodeConfig,
@@ -54,21 +54,13 @@ class ExampleSet(torch.utils.data.Dataset):
         return make_example(self.samples[index], self.num_frames, self.augment, rng)
 
 
-def manifest_hash(data: Path) -> str:
-    """SHA-256 of the dataset manifest: names the exact data a checkpoint was trained on."""
-    import hashlib
-
-    return hashlib.sha256((data / MANIFEST).read_bytes()).hexdigest()
-
-
 def checkpoint_meta(preset: str, model_config: P2RNetConfig, train_config: TrainConfig,
                     loss_config: LossConfig, decode_config: DecodeConfig, data: Path,
-                    split_level: str, data_counts: dict, extra: dict) -> dict:
+                    split_level: str, data_info: dict, extra: dict) -> dict:
     """The JSON half of a checkpoint (ARCHITECTURE §4.5)."""
     return {'preset': preset, 'model': asdict(model_config), 'train': asdict(train_config),
             'loss': asdict(loss_config), 'decode': asdict(decode_config),
-            'data': {'path': str(data), 'manifest_sha256': manifest_hash(data), 'split': split_level,
-                     **data_counts},
+            'data': {'path': str(data), 'split': split_level, **data_info},
             **extra}
 
 
@@ -131,8 +123,9 @@ def train(data: str | Path, preset: str, out: str | Path, split_level: str = 's1
         raise ValueError(f'{data}: split {split_level} needs training and validation sequences')
     if out.exists() and any(out.iterdir()) and not resume:
         raise ValueError(f'{out} is not empty; pass --resume to continue the run there')
-    counts = {'train_sequences': len(train_samples), 'val_sequences': len(val_samples),
-              'init': None if init is None else str(init)}
+    # What names the training data in every checkpoint; the manifest hash is read once.
+    counts = {'manifest_sha256': sha256_file(data / MANIFEST), 'train_sequences': len(train_samples),
+              'val_sequences': len(val_samples), 'init': None if init is None else str(init)}
     rank, world, device = _distributed()
     torch.manual_seed(seed + rank)
     out.mkdir(parents=True, exist_ok=True)
