@@ -84,6 +84,35 @@ def _predict(args: argparse.Namespace) -> None:
         print(f'  {box.label:<11} {box.score:.2f}  at ({x:.2f}, {y:.2f}, {z:.2f})')
 
 
+def _to_bag(args: argparse.Namespace) -> None:
+    from p2r_ros.recording import write_recording
+    from p2r_ros.trajectory import Trajectory
+
+    source = Path(args.input)
+    ground_truth = None
+    if source.is_dir():
+        from p2r_ros.data import open_dataset
+
+        if args.index is None:
+            raise ValueError(f'{source} is a dataset directory: pass --index to pick a sequence')
+        dataset = open_dataset(source)
+        if not 0 <= args.index < len(dataset):
+            raise ValueError(f'index {args.index} out of range: the dataset has {len(dataset)} samples')
+        sample = dataset[args.index]
+        traj = Trajectory.from_array(sample.joints, fps=sample.fps)
+        ground_truth = (sample.target_boxes, sample.target_labels)
+    else:
+        from p2r_ros.inputs import load_trajectory
+
+        if args.index is not None:
+            raise ValueError('--index picks a sequence of a dataset directory; a pose file has one')
+        traj = load_trajectory(source, layout=args.layout, convention=args.convention, fps=args.fps)
+    stats = write_recording(args.out, traj, args.rate, storage=args.storage, ground_truth=ground_truth,
+                            force=args.force)
+    print(f'{stats["messages"]} messages over {stats["duration_s"]:.1f} s written to {args.out}'
+          f' ({stats["bytes"] / 1e6:.2f} MB, {args.storage})')
+
+
 def _demo(args: argparse.Namespace) -> None:
     from p2r_ros.data import open_dataset
     from p2r_ros.predictor import Predictor
@@ -204,6 +233,24 @@ def build_parser() -> argparse.ArgumentParser:
     pr.add_argument('--checkpoint', help='checkpoint (default: the shipped weights)')
     pr.add_argument('--render', help='also draw the layout over the trajectory into this PNG')
     pr.set_defaults(run=_predict)
+
+    bag = commands.add_parser(
+        'to-bag', help='record a pose sequence as a rosbag2 bag',
+        description='Write a pose sequence as one geometry_msgs/PoseArray per frame on /skeleton/poses,'
+                    ' resampled to --rate; a dataset sequence (with --index) also gets its ground-truth'
+                    ' boxes as a MarkerArray on /p2r/ground_truth every 2 s.')
+    bag.add_argument('input', help='dataset directory (with --index), or a .npy / .npz recording')
+    bag.add_argument('--out', required=True, help='output bag directory')
+    bag.add_argument('--index', type=int, help='sequence index within a dataset directory')
+    bag.add_argument('--rate', type=float, default=30.0, help='message rate in Hz (default 30)')
+    bag.add_argument('--storage', default='mcap', choices=('mcap', 'sqlite3'),
+                     help='rosbag2 storage (default mcap)')
+    bag.add_argument('--layout', default='smpl22', help='skeleton layout of a pose file (default smpl22)')
+    bag.add_argument('--convention', default='ros', choices=('ros', 'unity'),
+                     help='axes of a pose file: ros (z up, default) or unity (y up, left-handed)')
+    bag.add_argument('--fps', type=float, help='frame rate of a .npy input')
+    bag.add_argument('--force', action='store_true', help='replace an existing output bag')
+    bag.set_defaults(run=_to_bag)
 
     demo = commands.add_parser(
         'demo', help='show what p2r_ros does on a small generated example',
