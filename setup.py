@@ -46,6 +46,7 @@ setup(
     entry_points={
         'console_scripts': [
             'p2r = p2r_ros.cli:main',
+            'p2r_node = p2r_ros.node:main',
         ],
     },
 )

@@ -21,3 +21,58 @@ def demo_joints_path() -> Path:
     path = SHARED / 'data' / 'pose2room_demo_input_joints.npy'
     assert path.is_file(), f'{path} missing: CI must have ../shared beside the project'
     return path
+
+
+@pytest.fixture(scope='session')
+def sample_30hz(tmp_path_factory):
+    """One generated sequence stored at 30 frames per second, as a live source would send it."""
+    from p2r_ros.data import open_dataset
+    from p2r_ros.synth.dataset import default_options, generate_dataset
+
+    out = tmp_path_factory.mktemp('gen30') / 'data'
+    generate_dataset(out, default_options(1, rooms=1, seed=11, fps=30.0), workers=1, progress=False)
+    return open_dataset(out)[0]
+
+
+@pytest.fixture(scope='session')
+def shipped_predictor():
+    """The shipped small model, loaded once."""
+    from p2r_ros.predictor import Predictor
+
+    return Predictor.load()
+
+
+@pytest.fixture
+def ros_context():
+    """A fresh rclpy context per test (discovery already limited to this host)."""
+    import rclpy
+    from rclpy.context import Context
+
+    context = Context()
+    rclpy.init(context=context)
+    yield context
+    rclpy.try_shutdown(context=context)
+
+
+@pytest.fixture
+def executor(ros_context):
+    """A single-threaded executor on the test's context."""
+    from rclpy.executors import SingleThreadedExecutor
+
+    ex = SingleThreadedExecutor(context=ros_context)
+    yield ex
+    ex.shutdown()
+
+
+def spin_until(executor, predicate, timeout_s: float = 10.0, step=None) -> bool:
+    """Spin until predicate() is true (calling step() between spins, e.g. to publish)."""
+    import time
+
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        if step is not None:
+            step()
+        executor.spin_once(timeout_sec=0.02)
+        if predicate():
+            return True
+    return False

@@ -1,0 +1,70 @@
+# p2r_node parameters (ARCHITECTURE §4.4). Load with
+#   p2r_node --ros-args --params-file config/p2r_node.yaml
+# "fixed" parameters are read once at start-up; the others can be changed while the node runs
+# (ros2 param set, or the SetParameters service); values out of range are rejected with a reason.
+p2r_node:
+  ros__parameters:
+    # fixed; pose_array (geometry_msgs/PoseArray on skeleton/poses) or k4a_marker_array (Azure Kinect body tracking MarkerArray on body_tracking_data)
+    input_type: pose_array
+    # fixed; input QoS reliability: best_effort accepts any publisher, reliable only reliable ones
+    input_reliability: best_effort
+    # fixed; input QoS history depth: the pose callback only appends, so a deeper queue absorbs
+    # scheduling hiccups without making outputs lag
+    input_depth: 100
+    # fixed; source joint order: smpl22, smplx55, unity53, xsens23 or k4abt32
+    layout: smpl22
+    # fixed; the source joint order by name; overrides layout when not empty
+    joint_names: ['']
+    # fixed; source axes: ros (REP 103, z up) or unity (y up, left-handed)
+    convention: ros
+    # K4A body to follow; -1 keeps the current one, else the nearest to the sensor
+    body_id: -1
+    # K4A: frame the sensor_to_world transform maps into
+    world_frame: world
+    # fixed; K4A: where the sensor pose comes from: parameter (sensor_to_world) or tf (a TF lookup per
+    # message; needs tf2_ros, i.e. a real ROS install)
+    transform_source: parameter
+    # K4A: sensor-to-world transform [x, y, z, qx, qy, qz, qw] (no tf2 from PyPI)
+    sensor_to_world: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]
+    # fixed; seconds of poses the model sees
+    window_s: 120.0
+    # fixed; most frames held, whatever their span
+    max_frames: 20000
+    # fixed; frames stored per second at most (faster sources are thinned)
+    store_rate_hz: 30.0
+    # fixed; a longer pause in the input starts a new window
+    max_gap_s: 5.0
+    # fixed; stamps further back than this are a time jump that clears the window; nearer ones are dropped as out of order
+    jump_back_s: 2.0
+    # inference ticks per second
+    inference_rate_hz: 1.0
+    # stored frames since the last inference before the next
+    min_new_frames: 5
+    # window span needed before the first inference
+    min_window_s: 10.0
+    # sampled layouts per inference, built only while p2r/layout_samples has subscribers
+    num_samples: 10
+    # seed of the sampled layouts
+    sample_seed: 0
+    # objectness a box needs to be published
+    score_threshold: 0.5
+    # fixed; checkpoint NAME(.json|.safetensors); empty = the shipped weights
+    model_path: ''
+    # fixed; torch device (cpu or cuda)
+    device: cpu
+    # fixed; torch CPU threads for inference
+    threads: 1
+    # frame_id of the markers; empty = the input frame
+    output_frame: ''
+    # opacity of maximum-likelihood boxes
+    box_alpha: 0.4
+    # opacity of sampled-layout wireframes
+    sample_alpha: 0.2
+    # wireframe line width, m
+    line_width: 0.02
+    # label text height, m
+    text_height: 0.15
+    # marker lifetime; 0 = until replaced or deleted
+    marker_lifetime_s: 0.0
+    # fixed; seconds between /diagnostics messages
+    diagnostics_period_s: 1.0
