@@ -1,0 +1,144 @@
+"""p2r_node under load: a 60/120/240 Hz pose publisher against the node in its own process.
+
+Measures, per rate: input messages the node did not take (sent - received, from its diagnostics),
+latency from the newest pose's stamp (wall time at publish) to receipt of the layout stamped with it,
+and the node process's CPU use and RSS over time.
+
+    .venv/bin/python bench/bench_node.py --rates 60 120 240 --seconds 60
+"""
+
+import argparse
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseArray
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from visualization_msgs.msg import MarkerArray
+
+from p2r_ros.data import open_dataset
+from p2r_ros.markers import stamp_from_msg
+from p2r_ros.node import DIAGNOSTICS_TOPIC, LAYOUT_TOPIC, POSES_TOPIC
+from p2r_ros.recording import pose_array, resample_to_rate
+from p2r_ros.synth.dataset import default_options, generate_dataset
+from p2r_ros.trajectory import Trajectory
+
+ROOT = Path(__file__).resolve().parents[1]
+TICKS = os.sysconf('SC_CLK_TCK')
+
+
+def process_sample(pid: int) -> tuple[float, float]:
+    """(CPU seconds so far, RSS MiB) of a process, from /proc."""
+    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    cpu = (int(fields[11]) + int(fields[12])) / TICKS
+    rss_kb = next(int(line.split()[1]) for line in Path(f'/proc/{pid}/status').read_text().splitlines()
+                  if line.startswith('VmRSS'))
+    return cpu, rss_kb / 1024
+
+
+def motion(seed: int = 5) -> np.ndarray:
+    """A generated sequence's joints at 30 fps, to loop over."""
+    out = Path('/tmp') / f'p2r_bench_node_{seed}'
+    if not (out / 'manifest.json').exists():
+        generate_dataset(out, default_options(1, rooms=1, seed=seed, fps=30.0), workers=1,
+                         progress=False, force=True)
+    sample = open_dataset(out)[0]
+    return sample.joints
+
+
+def run_rate(rate: float, seconds: float, joints: np.ndarray, inference_hz: float) -> dict:
+    """One node process fed at `rate` for `seconds`."""
+    up = resample_to_rate(Trajectory.from_array(joints, fps=30.0), rate).joints
+    node_proc = subprocess.Popen(
+        [str(Path(sys.executable).parent / 'p2r_node'), '--ros-args', '-p',
+         f'inference_rate_hz:={inference_hz}', '-p', 'diagnostics_period_s:=1.0'],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = Node('bench_publisher', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    pub = node.create_publisher(PoseArray, POSES_TOPIC, qos_profile_sensor_data)
+    latencies: list[float] = []
+    inference_ms: list[float] = []
+    received = {'count': 0}
+
+    def on_layout(msg: MarkerArray) -> None:
+        if msg.markers:
+            latencies.append((time.time_ns() - stamp_from_msg(msg.markers[0].header.stamp)) / 1e6)
+
+    def on_diagnostics(msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            values = {kv.key: kv.value for kv in status.values}
+            if 'received' in values:
+                received['count'] = int(values['received'])
+            if values.get('inference_latency_ms'):
+                inference_ms.append(float(values['inference_latency_ms']))
+
+    node.create_subscription(MarkerArray, LAYOUT_TOPIC, on_layout,
+                             QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+    node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, on_diagnostics, 10)
+    try:
+        deadline = time.monotonic() + 90
+        while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        settle = time.monotonic() + 2.0  # discovery completes on both sides before the first pose
+        while time.monotonic() < settle:
+            executor.spin_once(timeout_sec=0.05)
+        period, sent, samples = 1.0 / rate, 0, []
+        start = time.monotonic()
+        next_sample = start
+        while (now := time.monotonic()) - start < seconds:
+            due = int((now - start) / period) + 1
+            while sent < due:
+                pub.publish(pose_array(up[sent % len(up)], time.time_ns(), 'world'))
+                sent += 1
+            if now >= next_sample:
+                samples.append((now - start, *process_sample(node_proc.pid)))
+                next_sample += 5.0
+            executor.spin_once(timeout_sec=max(0.0, start + sent * period - time.monotonic()))
+        end = time.monotonic() + 3.0
+        while time.monotonic() < end:  # the last diagnostics
+            executor.spin_once(timeout_sec=0.05)
+    finally:
+        node_proc.send_signal(2)
+        code = node_proc.wait(timeout=30)
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    t, cpu, rss = np.array(samples).T
+    busy = np.diff(cpu) / np.diff(t)
+    lat = np.array(latencies) if latencies else np.array([np.nan])
+    return {'rate_hz': rate, 'sent': sent, 'received': received['count'],
+            'dropped': sent - received['count'], 'layouts': len(latencies),
+            'latency_ms': np.percentile(lat, [50, 95, 99]).round(1).tolist(),
+            'inference_ms_median_max': [round(float(np.median(inference_ms)), 1),
+                                        round(float(np.max(inference_ms)), 1)] if inference_ms else None,
+            'cpu_percent_first_last': [round(100 * busy[1], 1), round(100 * busy[-1], 1)],
+            'rss_mib': [round(float(r), 1) for r in rss[1::max(1, len(rss) // 6)]],
+            'exit_code': code}
+
+
+def main() -> None:
+    """Run every rate and print one line each."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--rates', type=float, nargs='+', default=[60.0, 120.0, 240.0])
+    parser.add_argument('--seconds', type=float, default=60.0)
+    parser.add_argument('--inference-hz', type=float, default=1.0)
+    args = parser.parse_args()
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    os.environ.setdefault('ROS_DOMAIN_ID', '77')
+    joints = motion()
+    for rate in args.rates:
+        result = run_rate(rate, args.seconds, joints, args.inference_hz)
+        print(' '.join(f'{k}={v}' for k, v in result.items()), flush=True)
+
+
+if __name__ == '__main__':
+    main()
