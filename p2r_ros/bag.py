@@ -136,8 +136,10 @@ def bag_topics(path: str | Path) -> dict[str, str]:
 def require_topic(path: str | Path, topic: str, msgtype: str) -> None:
     """Fail early, before any processing, if the bag lacks the topic a command needs."""
     topics = bag_topics(path)
+    if not topics:
+        raise BagError(f'{path} holds no messages')
     if topic not in topics:
-        raise BagError(f'{path} has no topic {topic} (topics there: {", ".join(topics) or "none"})')
+        raise BagError(f'{path} has no topic {topic} (topics there: {", ".join(topics)})')
     if topics[topic] != msgtype:
         raise BagError(f'{path}: topic {topic} carries {topics[topic]}, expected {msgtype}')
 
@@ -191,7 +193,8 @@ def _typestore() -> object:
 
 
 class BagWriter:
-    """Write a rosbag2 directory that appears at `path` only once it is complete.
+    """Write a rosbag2 directory, or with a .mcap / .db3 path a bare storage file (the single file
+    Foxglove and rosbags open directly), that appears at `path` only once it is complete.
 
     The bag is built inside a hidden temporary sibling directory and renamed into place when the
     `with` block ends without an exception, so a crash or a bad input never leaves a bag behind
@@ -212,6 +215,11 @@ class BagWriter:
             raise BagError(f'cannot write {self.path}: directory {parent} is not writable')
         if self._exists() and not force:
             raise BagError(f'{self.path} already exists (--force replaces it)')
+        self.bare = self.path.suffix in _SUFFIXES
+        if self.bare and _SUFFIXES[self.path.suffix] != storage:
+            raise BagError(f'{self.path.name} names a {_SUFFIXES[self.path.suffix]} file, but the storage '
+                           f'is {storage}')
+        self._name = self.path.stem if self.bare else self.path.name
         self.storage = storage
         self.force = force
         self._workdir: Path | None = None
@@ -229,7 +237,7 @@ class BagWriter:
         """
         self._workdir = Path(tempfile.mkdtemp(prefix=f'.{self.path.name}.partial-', dir=self.path.parent))
         try:
-            writer = Writer(self._workdir / self.path.name, version=9, storage_plugin=_PLUGINS[self.storage])
+            writer = Writer(self._workdir / self._name, version=9, storage_plugin=_PLUGINS[self.storage])
             if self.storage == 'mcap':
                 writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
             writer.open()
@@ -257,8 +265,9 @@ class BagWriter:
             if not self.force:
                 raise BagError(f'{self.path} appeared while writing; not replacing it without --force')
             os.replace(self.path, old)
+        built = workdir / self._name
         try:
-            os.replace(workdir / self.path.name, self.path)
+            os.replace(built / (self._name + self.path.suffix) if self.bare else built, self.path)
         except OSError:
             if old.exists() or old.is_symlink():
                 os.replace(old, self.path)  # the workdir is about to be deleted: keep what was there

@@ -30,6 +30,9 @@ ML_LABEL_NS = 'p2r/ml/label'
 SAMPLE_NS_PREFIX = 'p2r/sample/'
 GROUND_TRUTH_NS = 'p2r/ground_truth'
 GROUND_TRUTH_LABEL_NS = GROUND_TRUTH_NS + '/label'
+# A nearly invisible CUBE per reference box carries its exact geometry for programs reading a bag.
+GROUND_TRUTH_BOX_NS = GROUND_TRUTH_NS + '/box'
+_GROUND_TRUTH_BOX_ALPHA = 0.06
 
 # Labels outside CLASSES (ground truth from other datasets): darker than the two greys of the palette
 # (stove 0.498, toilet 0.78), so that an unknown object is not mistaken for one of those.
@@ -164,6 +167,21 @@ def _edge_segments(rows: np.ndarray) -> np.ndarray:
     return box_corners(rows)[:, _EDGES.ravel()]
 
 
+def _cube(header: Header, ns: str, slot: int, row: np.ndarray, color: ColorRGBA,
+          lifetime: Duration) -> Marker:
+    cube = _marker(header, ns, slot, Marker.CUBE, color, lifetime)
+    cube.pose.position = Point(x=float(row[0]), y=float(row[1]), z=float(row[2]))
+    cube.pose.orientation.z = float(np.sin(row[6] / 2.0))
+    cube.pose.orientation.w = float(np.cos(row[6] / 2.0))
+    cube.scale.x, cube.scale.y, cube.scale.z = (float(v) for v in row[3:6])
+    return cube
+
+
+def _cube_row(cube: Marker) -> np.ndarray:
+    p, s = cube.pose.position, cube.scale
+    return np.array([p.x, p.y, p.z, s.x, s.y, s.z, _yaw_of(cube)], dtype=float)
+
+
 def layout_markers(layout: Layout, frame_id: str, stamp_ns: int, style: MarkerStyle) -> list[Marker]:
     """CUBE, LINE_LIST and TEXT markers per box slot (ARCHITECTURE §4.4), in frame_id at stamp_ns."""
     header = _header(frame_id, stamp_ns)
@@ -176,12 +194,7 @@ def layout_markers(layout: Layout, frame_id: str, stamp_ns: int, style: MarkerSt
     markers = []
     for slot, (box, row) in enumerate(zip(layout.boxes, rows, strict=True)):
         rgb = CLASS_COLORS[box.label]
-        cube = _marker(header, ML_BOX_NS, slot, Marker.CUBE, _color(rgb, style.box_alpha), lifetime)
-        cube.pose.position = Point(x=float(row[0]), y=float(row[1]), z=float(row[2]))
-        cube.pose.orientation.z = float(np.sin(row[6] / 2.0))
-        cube.pose.orientation.w = float(np.cos(row[6] / 2.0))
-        cube.scale.x, cube.scale.y, cube.scale.z = (float(v) for v in row[3:6])
-        markers.append(cube)
+        markers.append(_cube(header, ML_BOX_NS, slot, row, _color(rgb, style.box_alpha), lifetime))
         markers.append(_line_list(header, ML_EDGES_NS, slot, edges[slot], _color(rgb, 1.0), style))
         markers.append(_text(header, ML_LABEL_NS, slot, f'{box.label} {box.score:.2f}',
                              _label_position(row, style), _color(rgb, 1.0), style))
@@ -243,8 +256,11 @@ def ground_truth_markers(boxes: np.ndarray, labels: Sequence[str], frame_id: str
     markers = []
     for slot, (row, label, dashes) in enumerate(zip(rows, labels, _dashed_edges(rows, style.dash_length),
                                                     strict=True)):
-        color = _color(CLASS_COLORS.get(label, UNKNOWN_CLASS_COLOR), 1.0)
+        rgb = CLASS_COLORS.get(label, UNKNOWN_CLASS_COLOR)
+        color = _color(rgb, 1.0)
         markers.append(_line_list(header, GROUND_TRUTH_NS, slot, dashes, color, style))
+        markers.append(_cube(header, GROUND_TRUTH_BOX_NS, slot, row, _color(rgb, _GROUND_TRUTH_BOX_ALPHA),
+                             _lifetime(style)))
         markers.append(_text(header, GROUND_TRUTH_LABEL_NS, slot, label, _label_position(row, style),
                              color, style))
     return markers
@@ -343,7 +359,19 @@ def layout_from_markers(msg: MarkerArray, ns_box: str = ML_BOX_NS, ns_label: str
     for slot in sorted(cubes):
         cube = cubes[slot]
         label, score = _label_and_score(texts[slot])
-        p, s = cube.pose.position, cube.scale
-        boxes.append(Box(label=label, score=score, center=(float(p.x), float(p.y), float(p.z)),
-                         size=(float(s.x), float(s.y), float(s.z)), yaw=_yaw_of(cube)))
+        row = _cube_row(cube)
+        boxes.append(Box(label=label, score=score, center=tuple(row[:3].tolist()),
+                         size=tuple(row[3:6].tolist()), yaw=float(row[6])))
     return Layout(tuple(boxes), frame_id=frame_id, stamp_ns=stamp_ns)
+
+
+def ground_truth_from_markers(msg: MarkerArray) -> tuple[np.ndarray, list[str]]:
+    """(N, 7) boxes and labels of a ground-truth MarkerArray written by ground_truth_markers."""
+    cubes = {m.id: m for m in msg.markers if m.ns == GROUND_TRUTH_BOX_NS and m.action == Marker.ADD}
+    texts = {m.id: m.text for m in msg.markers if m.ns == GROUND_TRUTH_LABEL_NS and m.action == Marker.ADD}
+    if cubes.keys() != texts.keys():
+        raise ValueError(f'ground truth ids differ between boxes ({sorted(cubes)}) and labels '
+                         f'({sorted(texts)})')
+    slots = sorted(cubes)
+    boxes = np.array([_cube_row(cubes[i]) for i in slots]).reshape(-1, 7)
+    return boxes, [texts[i] for i in slots]

@@ -13,8 +13,8 @@ from geometry_msgs.msg import Pose, PoseArray
 from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
-from p2r_ros.bag import BagWriter
-from p2r_ros.markers import MarkerStyle, ground_truth_markers, stamp_to_msg
+from p2r_ros.bag import BagWriter, bag_topics, read_messages
+from p2r_ros.markers import MarkerStyle, ground_truth_from_markers, ground_truth_markers, stamp_to_msg
 from p2r_ros.params import POSES_TOPIC as NODE_POSES_TOPIC
 from p2r_ros.trajectory import Trajectory
 
@@ -108,6 +108,8 @@ def resample_to_rate(traj: Trajectory, rate_hz: float) -> Trajectory:
 
 
 def _bag_bytes(path: Path) -> int:
+    if path.is_file():
+        return path.stat().st_size
     return sum(f.stat().st_size for f in path.iterdir() if f.is_file())
 
 
@@ -140,3 +142,11 @@ def write_recording(out: str | Path, traj: Trajectory, rate_hz: float, storage: 
                 bag.write(GROUND_TRUTH_TOPIC, MarkerArray(markers=markers), stamp)
                 messages += 1
     return {'messages': messages, 'duration_s': frames.duration_s, 'bytes': _bag_bytes(Path(out))}
+
+
+def read_ground_truth(bag: str | Path) -> tuple[np.ndarray, list[str]] | None:
+    """The reference boxes and labels a recording carries on GROUND_TRUTH_TOPIC, or None."""
+    if GROUND_TRUTH_TOPIC not in bag_topics(bag):
+        return None
+    first = next(read_messages(bag, [GROUND_TRUTH_TOPIC]))
+    return ground_truth_from_markers(first.decode())

@@ -18,6 +18,7 @@ from p2r_ros.markers import (
     UNKNOWN_CLASS_COLOR,
     MarkerSlots,
     MarkerStyle,
+    ground_truth_from_markers,
     ground_truth_markers,
     layout_from_markers,
     layout_markers,
@@ -157,8 +158,9 @@ def test_sample_markers_namespaces_and_colours():
 def test_ground_truth_dashes_lie_on_the_edges_and_cover_about_half():
     box = np.array([1.0, 2.0, 0.5, 1.0, 0.6, 1.0, 0.4])
     style = MarkerStyle(dash_length=0.1)
-    wire, label = ground_truth_markers(box[None], ['desk'], 'map', 0, style)
+    wire, cube, label = ground_truth_markers(box[None], ['desk'], 'map', 0, style)
     assert (wire.ns, wire.id, wire.type) == (GROUND_TRUTH_NS, 0, Marker.LINE_LIST)
+    assert (cube.ns, cube.id, cube.type) == (GROUND_TRUTH_NS + '/box', 0, Marker.CUBE)
     assert (label.ns, label.id, label.type, label.text) == (GROUND_TRUTH_NS + '/label', 0,
                                                             Marker.TEXT_VIEW_FACING, 'desk')
     assert wire.color.b == pytest.approx(CLASS_COLORS['desk'][2]) and wire.color.a == 1.0
@@ -367,3 +369,14 @@ def test_layout_from_markers_reads_other_namespaces_and_empty_arrays():
     parsed = layout_from_markers(MarkerArray(markers=markers), 'robot1/p2r/ml/box', 'robot1/p2r/ml/label')
     assert [b.label for b in parsed.boxes] == [b.label for b in layout.boxes]
     assert layout_from_markers(MarkerArray()) == Layout()
+
+
+def test_ground_truth_boxes_and_labels_read_back_exactly():
+    rng = np.random.default_rng(3)
+    boxes = np.column_stack([rng.uniform(-3, 3, (5, 3)), rng.uniform(0.2, 2, (5, 3)),
+                             rng.uniform(-np.pi, np.pi, 5)])
+    labels = ['chair', 'desk', 'plant', 'sofa', 'lamp']  # 'plant' is clutter, not a class: kept as is
+    markers = ground_truth_markers(boxes, labels, 'map', 7, MarkerStyle())
+    got, got_labels = ground_truth_from_markers(MarkerArray(markers=markers))
+    np.testing.assert_allclose(got, boxes, atol=1e-9)
+    assert got_labels == labels
