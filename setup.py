@@ -47,6 +47,7 @@ setup(
         'console_scripts': [
             'p2r = p2r_ros.cli:main',
             'p2r_node = p2r_ros.node:main',
+            'p2r_replay = p2r_ros.replay:main',
         ],
     },
 )

@@ -5,10 +5,16 @@ line `p2r: error: <reason>` and exits 1, without a traceback.
 """
 
 import argparse
+import os
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:  # the commands import what they need when they run, to start fast
+    from p2r_ros.layout import Prediction
+    from p2r_ros.predictor import Predictor
 
 
 def _generate(args: argparse.Namespace) -> None:
@@ -62,12 +68,41 @@ def _evaluate(args: argparse.Namespace) -> None:
     print(report['markdown'], end='')
 
 
+def _is_bag(path: Path) -> bool:
+    return path.suffix in ('.mcap', '.db3') or (path / 'metadata.yaml').is_file()
+
+
+def _print_layout(prediction: 'Prediction', where: str) -> None:
+    print(f'{len(prediction.ml)} boxes in the maximum-likelihood layout, {len(prediction.samples)}'
+          f' sampled layouts, written to {where}')
+    for box in prediction.ml.boxes:
+        x, y, z = box.center
+        print(f'  {box.label:<11} {box.score:.2f}  at ({x:.2f}, {y:.2f}, {z:.2f})')
+
+
+def _check_writable(path: str | None) -> None:
+    """Refuse an output that cannot be written before any work is spent on it."""
+    if path is None:
+        return
+    parent = Path(path).resolve().parent
+    if not parent.is_dir() or not os.access(parent, os.W_OK):
+        raise ValueError(f'cannot write {path}: {parent} is not a writable directory')
+
+
 def _predict(args: argparse.Namespace) -> None:
-    from p2r_ros.inputs import load_trajectory
     from p2r_ros.predictor import Predictor
 
-    traj = load_trajectory(args.input, layout=args.layout, convention=args.convention,
-                           fps=args.fps)
+    source = Path(args.input)
+    for output in (args.out, args.render):
+        _check_writable(output)
+    if _is_bag(source):
+        _predict_bag(args, Predictor.load(args.checkpoint))
+        return
+    from p2r_ros.inputs import load_trajectory
+
+    if args.out is None:
+        raise ValueError('pass --out FILE.json for the layout')
+    traj = load_trajectory(source, layout=args.layout, convention=args.convention, fps=args.fps)
     predictor = Predictor.load(args.checkpoint)
     prediction = predictor.predict_with_samples(traj, n=args.samples, seed=args.seed,
                                                 floor=args.floor)
@@ -75,13 +110,38 @@ def _predict(args: argparse.Namespace) -> None:
     if args.render:
         from p2r_ros.viz import render_prediction
 
-        render_prediction(traj, prediction, args.render, title=f'{Path(args.input).name}: '
-                          f'{len(prediction.ml)} boxes (ML), {len(prediction.samples)} samples')
-    print(f'{len(prediction.ml)} boxes in the maximum-likelihood layout, {len(prediction.samples)}'
-          f' sampled layouts, written to {args.out}')
-    for box in prediction.ml.boxes:
-        x, y, z = box.center
-        print(f'  {box.label:<11} {box.score:.2f}  at ({x:.2f}, {y:.2f}, {z:.2f})')
+        render_prediction(traj, prediction, args.render, title=f'{source.name}: '
+                          f'{len(prediction.ml)} boxes (ML), {len(prediction.samples)} samples',
+                          floor=args.floor)
+    _print_layout(prediction, args.out)
+
+
+def _predict_bag(args: argparse.Namespace, predictor: 'Predictor') -> None:
+    """A recording through the node's pipeline on bag time (p2r_ros/offline.py)."""
+    from p2r_ros.offline import process_bag
+    from p2r_ros.params import defaults, load_params_file
+    from p2r_ros.recording import read_ground_truth
+
+    if args.out is None and args.out_bag is None:
+        raise ValueError('pass --out FILE.json, --out-bag BAG, or both')
+    values = load_params_file(args.params_file) if args.params_file else defaults()
+    values.update(num_samples=args.samples, sample_seed=args.seed)
+    result = process_bag(args.input, args.topic, predictor, values, out_bag=args.out_bag,
+                         storage=args.storage, force=args.force, progress=not args.quiet)
+    if result.last is None:
+        raise ValueError(f'{args.input}: no window of {values["min_window_s"]:g} s or more on '
+                         f'{args.topic}, so no layout (counters: {result.counters})')
+    if args.out:
+        result.last.write_json(args.out)
+    if args.render:
+        from p2r_ros.viz import render_prediction
+
+        render_prediction(result.last_window, result.last, args.render,
+                          truth=read_ground_truth(args.input),
+                          title=f'{Path(args.input).name}: the last {result.last_window.duration_s:.0f} s')
+    print(f'{result.counters["received"]} pose messages, {len(result.predictions)} layouts'
+          + (f' written to {args.out_bag}' if args.out_bag else ''))
+    _print_layout(result.last, args.out or args.out_bag)
 
 
 def _to_bag(args: argparse.Namespace) -> None:
@@ -132,7 +192,7 @@ def _demo(args: argparse.Namespace) -> None:
     traj = Trajectory.from_array(sample.joints, fps=sample.fps)
     prediction = Predictor.load().predict_with_samples(traj, n=10, seed=args.seed)
     prediction.write_json(out / 'layout.json')
-    render_prediction(traj, prediction, out / 'layout.png', truth=sample)
+    render_prediction(traj, prediction, out / 'layout.png', truth=(sample.target_boxes, sample.target_labels))
     print('\n| target | interaction | predicted as (nearest ML box within 1 m) |\n|---|---|---|')
     boxes = prediction.ml.arrays()[0]
     for box, label, kind in zip(sample.target_boxes, sample.target_labels,
@@ -220,9 +280,19 @@ def build_parser() -> argparse.ArgumentParser:
         'predict', help='infer the furniture layout of a pose recording',
         description='Predict the maximum-likelihood layout and sampled layouts of a recording:'
                     ' .npy (T, J, 3) with --fps, or .npz with joints, fps or timestamps_ns and'
-                    ' optional joint_names. Output coordinates are REP 103.')
-    pr.add_argument('input', help='.npy or .npz recording')
-    pr.add_argument('--out', required=True, help='output JSON')
+                    ' optional joint_names, or a bag, which runs through p2r_node\'s window and'
+                    ' timer logic on bag time. Output coordinates are REP 103.')
+    pr.add_argument('input', help='.npy or .npz recording, or a rosbag2 bag (directory, .mcap, .db3)')
+    pr.add_argument('--out', help='output JSON (for a bag: the layout of its last window)')
+    pr.add_argument('--topic', default='/skeleton/poses',
+                    help='bag: the pose topic (default /skeleton/poses)')
+    pr.add_argument('--out-bag', help='bag: write its topics plus the layout markers to this bag '
+                    '(a directory, or a single .mcap file)')
+    pr.add_argument('--params-file', help='bag: p2r_node parameters (default: the node defaults)')
+    pr.add_argument('--storage', default='mcap', choices=('mcap', 'sqlite3'),
+                    help='bag: storage of --out-bag (default mcap)')
+    pr.add_argument('--force', action='store_true', help='bag: replace an existing --out-bag')
+    pr.add_argument('--quiet', action='store_true', help='no progress bar')
     pr.add_argument('--layout', default='smpl22', help='source skeleton layout (default smpl22)')
     pr.add_argument('--convention', default='ros', choices=('ros', 'unity'),
                     help='source axes: ros (z up, default) or unity (y up, left-handed)')

@@ -1,0 +1,131 @@
+"""Offline bag processing: the node's window and timer logic on bag time, without DDS.
+
+The live node ticks on a ROS timer; a ROS timer (rcl) fires at whole multiples of its period on
+its clock, which under use_sim_time is the bag's time. Here the ticks are those same instants of
+log time, and each tick sees the pose messages logged up to it, so a bag processed here gives the
+layouts the node gives when the bag is replayed into it, minus the scheduling noise of a live
+graph. Inference runs inline (there is never a busy worker to skip a tick for), and sampled layouts
+are always built, because the output bag is their subscriber.
+"""
+
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from tqdm import tqdm
+
+from p2r_ros.bag import BagMessage, BagWriter, read_messages, require_topic
+from p2r_ros.k4a import K4ABodySelector
+from p2r_ros.layout import Prediction
+from p2r_ros.markers import MarkerSlots, layout_markers, sample_markers, stamp_from_msg
+from p2r_ros.params import LAYOUT_TOPIC, SAMPLES_TOPIC, make_settings, make_source, make_style, make_window
+from p2r_ros.predictor import Predictor
+from p2r_ros.recording import parse_pose_array
+from p2r_ros.stream import LayoutStream, RejectedFrameError
+from p2r_ros.trajectory import Trajectory
+
+INPUT_TYPES = {'pose_array': 'geometry_msgs/msg/PoseArray',
+               'k4a_marker_array': 'visualization_msgs/msg/MarkerArray'}
+
+
+@dataclass
+class OfflineResult:
+    """What processing a bag gave: each tick's prediction (at its log time) and the counters."""
+
+    predictions: list[tuple[int, Prediction]] = field(default_factory=list)
+    counters: dict[str, int] = field(default_factory=dict)
+    last_window: Trajectory | None = None  # the window of the last prediction
+
+    @property
+    def last(self) -> Prediction | None:
+        """The prediction of the last window, the one that saw the most of the recording."""
+        return self.predictions[-1][1] if self.predictions else None
+
+
+def _frames(messages: Iterator[BagMessage], topic: str, values: Mapping[str, object],
+            stream: LayoutStream) -> Iterator[tuple[BagMessage, tuple | None]]:
+    """Each message, with (stamp_ns, frame_id, points) when it is a pose frame of `topic`."""
+    selector = (K4ABodySelector(values['sensor_to_world'], values['body_id'], values['world_frame'])
+                if values['input_type'] == 'k4a_marker_array' else None)
+    for message in messages:
+        if message.topic != topic:
+            yield message, None
+            continue
+        if selector is None:
+            try:
+                yield message, parse_pose_array(message.raw)
+            except ValueError:
+                stream.reject('malformed')
+                yield message, None
+            continue
+        picked = selector.select(message.decode())
+        if picked is None:
+            stream.reject('no_body')
+            yield message, None
+            continue
+        stamp, points = picked
+        yield message, (stamp_from_msg(stamp), selector.world_frame, points)
+
+
+def process_bag(bag: str | Path, topic: str, predictor: Predictor, values: Mapping[str, object],
+                out_bag: str | Path | None = None, storage: str = 'mcap', force: bool = False,
+                progress: bool = True) -> OfflineResult:
+    """Run the node's pipeline over a bag; with `out_bag`, write its topics plus the layouts there."""
+    require_topic(bag, topic, INPUT_TYPES[values['input_type']])
+    stream = LayoutStream(predictor, make_source(values), make_window(values), make_settings(values))
+    style, output_frame = make_style(values), values['output_frame']
+    period_ns = round(1e9 / values['inference_rate_hz'])
+    ml_slots, sample_slots = MarkerSlots(), MarkerSlots()
+    result = OfflineResult()
+    writer = BagWriter(out_bag, storage=storage, force=force) if out_bag is not None else None
+
+    def tick(at_ns: int) -> None:
+        job = stream.take_job(want_samples=True)
+        if job is None:
+            return
+        prediction = stream.run(job)
+        result.predictions.append((at_ns, prediction))
+        result.last_window = job.window
+        if writer is not None:
+            frame = output_frame or job.window.frame_id
+            stamp = int(job.window.timestamps_ns[-1])
+            writer.write('/' + LAYOUT_TOPIC, ml_slots.update(
+                layout_markers(prediction.ml, frame, stamp, style), frame, stamp), at_ns)
+            if job.with_samples:
+                writer.write('/' + SAMPLES_TOPIC, sample_slots.update(
+                    sample_markers(prediction.samples, frame, stamp, style), frame, stamp), at_ns)
+
+    def run() -> None:
+        next_tick = None
+        messages = read_messages(bag)
+        bar = tqdm(_frames(messages, topic, values, stream), desc='messages', unit='msg',
+                   disable=not progress, total=None)
+        for message, frame in bar:
+            if next_tick is None:
+                next_tick = -(-message.log_time_ns // period_ns) * period_ns  # the first at or after it
+            while message.log_time_ns > next_tick:
+                tick(next_tick)
+                next_tick += period_ns
+                if stream.window.frames_since_mark == 0 and message.log_time_ns > next_tick:
+                    # Nothing new until this message: the ticks in between would all be skipped.
+                    next_tick = -(-message.log_time_ns // period_ns) * period_ns
+            if frame is not None:
+                try:
+                    stream.add(*frame)
+                except RejectedFrameError:
+                    pass  # counted by the stream, as the node counts it
+            if writer is not None:
+                writer.write_raw(message.topic, message.msgtype, message.raw, message.log_time_ns)
+        if next_tick is not None:
+            tick(next_tick)  # the timer fires once more after the last message, as a live node's would
+
+    if writer is None:
+        run()
+    else:
+        with writer:
+            run()
+    result.counters = {'received': stream.received, **stream.window.counters,
+                       **{f'rejected_{k}': v for k, v in stream.rejected.items()},
+                       **{f'skipped_{k}': v for k, v in stream.skipped.items()},
+                       'inferences': len(result.predictions)}
+    return result
