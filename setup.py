@@ -19,6 +19,7 @@ setup(
         ('share/' + PACKAGE, ['package.xml']),
         ('share/' + PACKAGE + '/config', glob('config/*.yaml')),
         ('share/' + PACKAGE + '/launch', glob('launch/*.py')),
+        ('share/' + PACKAGE + '/examples', glob('examples/*.mcap')),
     ],
     install_requires=[
         'setuptools',

@@ -10,8 +10,6 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-import numpy as np
-
 if TYPE_CHECKING:  # the commands import what they need when they run, to start fast
     from p2r_ros.layout import Prediction
     from p2r_ros.predictor import Predictor
@@ -174,35 +172,38 @@ def _to_bag(args: argparse.Namespace) -> None:
 
 
 def _demo(args: argparse.Namespace) -> None:
-    from p2r_ros.data import open_dataset
+    """The bundled recordings through the node's pipeline: markers, JSON, pictures and a table."""
+    from p2r_ros.offline import process_bag
+    from p2r_ros.params import defaults
     from p2r_ros.predictor import Predictor
-    from p2r_ros.synth.card import write_card
-    from p2r_ros.synth.dataset import default_options, generate_dataset
-    from p2r_ros.trajectory import Trajectory
-    from p2r_ros.viz import render_prediction, render_sample
+    from p2r_ros.recording import POSES_TOPIC, read_ground_truth
+    from p2r_ros.report import layout_vs_truth
+    from p2r_ros.resources import share_path
+    from p2r_ros.viz import render_prediction, render_prediction_html
 
     out = Path(args.out)
-    data = out / 'dataset'
-    manifest = generate_dataset(data, default_options(args.sequences, seed=args.seed),
-                                workers=args.workers, force=True)
-    print(write_card(data, manifest), end='')
-    sample = open_dataset(data)[0]
-    render_sample(sample, out / 'sample.png')
-    # The shipped model on a sequence it never saw (the demo's seed differs from training's).
-    traj = Trajectory.from_array(sample.joints, fps=sample.fps)
-    prediction = Predictor.load().predict_with_samples(traj, n=10, seed=args.seed)
-    prediction.write_json(out / 'layout.json')
-    render_prediction(traj, prediction, out / 'layout.png', truth=(sample.target_boxes, sample.target_labels))
-    print('\n| target | interaction | predicted as (nearest ML box within 1 m) |\n|---|---|---|')
-    boxes = prediction.ml.arrays()[0]
-    for box, label, kind in zip(sample.target_boxes, sample.target_labels,
-                                sample.target_interactions, strict=True):
-        distance = np.linalg.norm(boxes[:, :2] - box[:2], axis=1) if len(boxes) else np.zeros(0)
-        found = (f'{prediction.ml.boxes[int(distance.argmin())].label} at '
-                 f'{distance.min():.2f} m' if len(distance) and distance.min() < 1.0 else '-')
-        print(f'| {label} | {kind} | {found} |')
-    print(f'\ndemo dataset in {data}; the sequence in {out / "sample.png"}; the shipped model\'s '
-          f'layout in {out / "layout.json"} and {out / "layout.png"} (ground truth dashed)')
+    out.mkdir(parents=True, exist_ok=True)
+    predictor = Predictor.load()
+    for bag, stem in ((Path(args.bag) if args.bag else share_path('examples', 'bedroom_30hz.mcap'), 'layout'),
+                      (share_path('examples', 'pose2room_demo_5hz.mcap'), 'pose2room')):
+        print(f'{bag.name}: the p2r_node pipeline on bag time ...', flush=True)
+        result = process_bag(bag, POSES_TOPIC, predictor, defaults(), out_bag=out / f'{stem}.mcap',
+                             force=True, progress=False)
+        if result.last is None:
+            raise ValueError(f'{bag}: too short for a layout')
+        truth = read_ground_truth(bag)
+        result.last.write_json(out / f'{stem}.json')
+        title = (f'{bag.name}: the last {result.last_window.duration_s:.0f} s window, '
+                 f'{len(result.predictions)} layouts over the recording')
+        render_prediction(result.last_window, result.last, out / f'{stem}.png', title=title, truth=truth)
+        render_prediction_html(result.last_window, result.last, out / f'{stem}.html', truth=truth)
+        print(f'  {result.counters["received"]} pose messages, {len(result.predictions)} layouts; '
+              f'{out / stem}.mcap (input + markers), .json, .png, .html')
+        if truth is not None:
+            print('\n' + layout_vs_truth(result.last.ml, *truth))
+        else:
+            _print_layout(result.last, f'{out / stem}.json (no ground truth in this recording)')
+        print()
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -323,13 +324,13 @@ def build_parser() -> argparse.ArgumentParser:
     bag.set_defaults(run=_to_bag)
 
     demo = commands.add_parser(
-        'demo', help='show what p2r_ros does on a small generated example',
-        description='Generate a small dataset, print its card, render a sequence and the'
-                    ' layout the shipped model infers from it, against the ground truth.')
+        'demo', help='show what p2r_ros does on the bundled recordings',
+        description='Run the bundled recordings (a generated bedroom at 30 Hz with its ground truth,'
+                    ' and the Pose2Room paper\'s own demo trajectory) through the p2r_node pipeline'
+                    ' on bag time, write the markers, layouts and pictures to --out, and table the'
+                    ' detected objects against the ground truth.')
     demo.add_argument('--out', default='out/demo', help='output directory (default out/demo)')
-    demo.add_argument('--sequences', type=int, default=20, help='sequences to generate')
-    demo.add_argument('--seed', type=int, default=0, help='random seed')
-    demo.add_argument('--workers', type=int, default=2, help='parallel processes')
+    demo.add_argument('--bag', help='another recording with ground truth instead of the bedroom')
     demo.set_defaults(run=_demo)
     return parser
 

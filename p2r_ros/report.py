@@ -1,11 +1,16 @@
 """`p2r evaluate`: a checkpoint's scores on a split's test part, as JSON and markdown tables."""
 
 import json
+from collections.abc import Sequence
 from pathlib import Path
+
+import numpy as np
 
 from p2r_ros.data import open_dataset
 from p2r_ros.evaluation import detect, evaluation_examples, ground_truth, score
 from p2r_ros.files import atomic_output
+from p2r_ros.geometry import box_iou
+from p2r_ros.layout import Layout
 from p2r_ros.predictor import Predictor
 
 # The paper's Table 1 (VirtualHome), for the markdown beside ours.
@@ -28,6 +33,34 @@ def markdown_tables(report: dict, split: str) -> str:
                   f'| MMD@0.5 (per-sequence best of {report["hypotheses"]}) | '
                   f'{100 * report["mmd_best_of_n@0.5"]:.1f} | |',
                   f'| TMD | {report["tmd"]:.2f} | |']
+    return '\n'.join(lines) + '\n'
+
+
+def layout_vs_truth(layout: Layout, boxes: np.ndarray, labels: Sequence[str], iou: float = 0.25) -> str:
+    """A markdown table of every reference object and the predicted box that overlaps it most.
+
+    A reference object counts as found when that box has its class and a 3D IoU of at least
+    `iou`; predicted boxes found for no object are listed as extra.
+    """
+    rows, _, _ = layout.arrays()
+    overlap = box_iou(np.asarray(boxes).reshape(-1, 7), rows) if len(rows) and len(boxes) else \
+        np.zeros((len(boxes), len(rows)))
+    lines = ['| object | best predicted box | 3D IoU | found |', '|---|---|---|---|']
+    used = set()
+    for i, label in enumerate(labels):
+        j = int(overlap[i].argmax()) if len(rows) else -1
+        if j < 0 or overlap[i, j] == 0:
+            lines.append(f'| {label} | - | 0.00 | no |')
+            continue
+        box = layout.boxes[j]
+        found = box.label == label and overlap[i, j] >= iou
+        used.update([j] if found else [])
+        lines.append(f'| {label} | {box.label} {box.score:.2f} | {overlap[i, j]:.2f} | '
+                     f'{"yes" if found else "no"} |')
+    extra = [f'{b.label} {b.score:.2f}' for j, b in enumerate(layout.boxes) if j not in used]
+    found_count = sum(line.endswith('| yes |') for line in lines)
+    lines += ['', f'{found_count} of {len(labels)} objects found (same class, 3D IoU >= {iou:g}); '
+              f'{len(extra)} other predicted boxes' + (f': {", ".join(extra)}' if extra else '')]
     return '\n'.join(lines) + '\n'
 
 

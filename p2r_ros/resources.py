@@ -1,4 +1,4 @@
-"""Finding the package's installed files (config/) however p2r_ros was installed.
+"""Finding the package's installed files (config/, examples/) however p2r_ros was installed.
 
 colcon and `pip install .` put config/ under <prefix>/share/p2r_ros (ament_index finds it when
 AMENT_PREFIX_PATH is set, which a sourced ROS workspace does and the PyPI wheels do not); an editable
@@ -23,13 +23,18 @@ def _share_candidates() -> list[Path]:
     return candidates
 
 
-def config_path(name: str) -> Path:
-    """Path of config/<name>, searched in the share directories in the order above."""
+def share_path(folder: str, name: str) -> Path:
+    """Path of <folder>/<name> (config/, examples/), searched in the share directories above."""
     for share in _share_candidates():
-        path = share / 'config' / name
+        path = share / folder / name
         if path.is_file():
             return path
-    raise FileNotFoundError(f'config file {name!r} not found under any p2r_ros share directory')
+    raise FileNotFoundError(f'{folder} file {name!r} not found under any p2r_ros share directory')
+
+
+def config_path(name: str) -> Path:
+    """Path of config/<name>."""
+    return share_path('config', name)
 
 
 def load_config(name: str) -> dict:

@@ -1,15 +1,31 @@
+"""`p2r demo`, the README's first command: the bundled recordings through the node's pipeline."""
+
 import json
 
+from p2r_ros.bag import bag_topics
 from p2r_ros.cli import main
+from p2r_ros.resources import share_path
 
 
-def test_demo_generates_renders_and_runs_the_shipped_model(tmp_path, capsys):
+def test_bundled_recordings_are_small_and_carry_what_the_demo_needs():
+    bedroom = share_path('examples', 'bedroom_30hz.mcap')
+    demo = share_path('examples', 'pose2room_demo_5hz.mcap')
+    assert bedroom.stat().st_size <= 5_000_000 and demo.stat().st_size <= 5_000_000
+    assert bag_topics(bedroom) == {'/skeleton/poses': 'geometry_msgs/msg/PoseArray',
+                                   '/p2r/ground_truth': 'visualization_msgs/msg/MarkerArray'}
+    assert bag_topics(demo) == {'/skeleton/poses': 'geometry_msgs/msg/PoseArray'}
+
+
+def test_demo_writes_markers_layouts_pictures_and_the_table(tmp_path, capsys):
     out = tmp_path / 'demo'
-    assert main(['demo', '--out', str(out), '--sequences', '3', '--workers', '1', '--seed', '4']) == 0
+    assert main(['demo', '--out', str(out)]) == 0
     printed = capsys.readouterr().out
-    assert '| target | interaction | predicted as' in printed
-    for name in ('sample.png', 'layout.png'):
-        assert (out / name).read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
-    layout = json.loads((out / 'layout.json').read_text())
-    assert len(layout['samples']) == 10 and layout['classes'][0] == 'bed'
-    assert (out / 'dataset' / 'card.md').is_file()
+    assert '| object | best predicted box | 3D IoU | found |' in printed
+    assert 'objects found (same class, 3D IoU >= 0.25)' in printed
+    for stem in ('layout', 'pose2room'):
+        assert (out / f'{stem}.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+        assert '<html' in (out / f'{stem}.html').read_text()[:200].lower()
+        layout = json.loads((out / f'{stem}.json').read_text())
+        assert len(layout['samples']) == 10 and layout['classes'][0] == 'bed'
+        topics = bag_topics(out / f'{stem}.mcap')
+        assert {'/skeleton/poses', '/p2r/layout', '/p2r/layout_samples'} <= set(topics)
