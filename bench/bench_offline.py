@@ -1,0 +1,56 @@
+"""`p2r predict BAG` speed: how much faster than real time the node's pipeline runs on a bag.
+
+Processes the bundled 30 Hz bedroom recording (128 s) with the node's default parameters and the
+shipped model, with and without sampled layouts and an output bag, and prints the real-time factor
+(recording duration / wall time) of each, at 1 and 2 torch threads.
+
+    .venv/bin/python bench/bench_offline.py [--bag examples/bedroom_30hz.mcap] [--repeats 3]
+"""
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+import torch
+
+from p2r_ros.bag import read_messages
+from p2r_ros.offline import process_bag
+from p2r_ros.params import defaults
+from p2r_ros.predictor import Predictor
+from p2r_ros.recording import POSES_TOPIC
+from p2r_ros.resources import share_path
+
+
+def duration_s(bag: Path) -> float:
+    """Span of the recording's log times."""
+    times = [m.log_time_ns for m in read_messages(bag, [POSES_TOPIC])]
+    return (times[-1] - times[0]) / 1e9
+
+
+def main() -> None:
+    """Print one line per configuration: the best of --repeats runs."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--bag', type=Path, default=share_path('examples', 'bedroom_30hz.mcap'))
+    parser.add_argument('--repeats', type=int, default=3)
+    args = parser.parse_args()
+    span = duration_s(args.bag)
+    predictor = Predictor.load()
+    print(f'{args.bag.name}: {span:.1f} s of poses')
+    for threads in (1, 2):
+        torch.set_num_threads(threads)
+        for samples, write in ((0, False), (10, False), (10, True)):
+            values = {**defaults(), 'num_samples': samples}
+            best = float('inf')
+            for _ in range(args.repeats):
+                with tempfile.TemporaryDirectory() as tmp:
+                    began = time.perf_counter()
+                    result = process_bag(args.bag, POSES_TOPIC, predictor, values,
+                                         out_bag=Path(tmp) / 'out.mcap' if write else None, progress=False)
+                    best = min(best, time.perf_counter() - began)
+            print(f'threads={threads} samples={samples} out_bag={write}: {len(result.predictions)} layouts '
+                  f'in {best:.2f} s = {span / best:.1f}x real time', flush=True)
+
+
+if __name__ == '__main__':
+    main()
