@@ -90,3 +90,28 @@ def test_init_starts_from_earlier_weights_of_the_same_preset(tiny_data, tmp_path
     assert meta['data']['init'] == str(first / 'best')
     assert main(['train', '--out', str(tmp_path / 'third'), '--init', str(first / 'best'),
                  '--preset', 'paper', *args]) == 1
+
+
+def test_two_process_ddp_training_under_torchrun(tiny_data, tmp_path):
+    """The multi-GPU path on CPU: torchrun, the gloo backend, a DistributedSampler per rank."""
+    import json
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from p2r_ros.predictor import Predictor
+
+    torchrun = Path(sys.executable).parent / 'torchrun'
+    run = tmp_path / 'ddp'
+    env = {**os.environ, 'OMP_NUM_THREADS': '1'}
+    port = str(29400 + os.getpid() % 500)
+    done = subprocess.run([str(torchrun), '--nproc_per_node', '2', '--master_port', port, '-m',
+                           'p2r_ros.cli', 'train', '--data', str(tiny_data), '--out', str(run),
+                           '--epochs', '2', '--max-val', '4'], env=env, capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    history = json.loads((run / 'last.json').read_text())['history']
+    assert [entry['epoch'] for entry in history] == [0, 1]
+    assert history[1]['loss']['total'] < history[0]['loss']['total']
+    assert Predictor.load(run / 'last').num_frames == 256
