@@ -206,6 +206,14 @@ def _demo(args: argparse.Namespace) -> None:
         print()
 
 
+def _add_pose_file_arguments(parser: argparse.ArgumentParser) -> None:
+    """How a .npy / .npz pose file is read (inputs.load_trajectory)."""
+    parser.add_argument('--layout', default='smpl22', help='skeleton layout of a pose file (default smpl22)')
+    parser.add_argument('--convention', default='ros', choices=('ros', 'unity'),
+                        help='axes of a pose file: ros (z up, default) or unity (y up, left-handed)')
+    parser.add_argument('--fps', type=float, help='frame rate of a .npy input')
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of `p2r` and its subcommands."""
     parser = argparse.ArgumentParser(
@@ -294,10 +302,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help='bag: storage of --out-bag (default mcap)')
     pr.add_argument('--force', action='store_true', help='bag: replace an existing --out-bag')
     pr.add_argument('--quiet', action='store_true', help='no progress bar')
-    pr.add_argument('--layout', default='smpl22', help='source skeleton layout (default smpl22)')
-    pr.add_argument('--convention', default='ros', choices=('ros', 'unity'),
-                    help='source axes: ros (z up, default) or unity (y up, left-handed)')
-    pr.add_argument('--fps', type=float, help='frame rate of a .npy input')
+    _add_pose_file_arguments(pr)
     pr.add_argument('--samples', type=int, default=10, help='sampled layouts (default 10)')
     pr.add_argument('--seed', type=int, default=0, help='seed of the sampled layouts')
     pr.add_argument('--floor', type=float, help='floor height (default: estimated from the feet)')
@@ -316,10 +321,7 @@ def build_parser() -> argparse.ArgumentParser:
     bag.add_argument('--rate', type=float, default=30.0, help='message rate in Hz (default 30)')
     bag.add_argument('--storage', default='mcap', choices=('mcap', 'sqlite3'),
                      help='rosbag2 storage (default mcap)')
-    bag.add_argument('--layout', default='smpl22', help='skeleton layout of a pose file (default smpl22)')
-    bag.add_argument('--convention', default='ros', choices=('ros', 'unity'),
-                     help='axes of a pose file: ros (z up, default) or unity (y up, left-handed)')
-    bag.add_argument('--fps', type=float, help='frame rate of a .npy input')
+    _add_pose_file_arguments(bag)
     bag.add_argument('--force', action='store_true', help='replace an existing output bag')
     bag.set_defaults(run=_to_bag)
 
