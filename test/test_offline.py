@@ -197,3 +197,15 @@ def test_replay_console_script_stops_cleanly_and_explains_bad_bags(tmp_path, rec
     finally:
         if proc.poll() is None:
             proc.kill()
+
+
+def test_sqlite3_recordings_go_through_the_same_pipeline(tmp_path, sample_30hz, recording, shipped_predictor):
+    path = tmp_path / 'rec_db3'
+    traj = Trajectory.from_array(sample_30hz.joints[:30 * SECONDS], fps=30.0)
+    write_recording(path, traj, 30.0, storage='sqlite3')
+    assert (path / 'rec_db3.db3').is_file()
+    from_db3 = process_bag(path, POSES_TOPIC, shipped_predictor, values(num_samples=0),
+                           out_bag=tmp_path / 'out_db3', storage='sqlite3', progress=False)
+    from_mcap = process_bag(recording, POSES_TOPIC, shipped_predictor, values(num_samples=0), progress=False)
+    assert [p.ml for _, p in from_db3.predictions] == [p.ml for _, p in from_mcap.predictions]
+    assert bag_topics(tmp_path / 'out_db3')['/p2r/layout'] == 'visualization_msgs/msg/MarkerArray'
