@@ -48,6 +48,8 @@ p2r_node:
     sample_seed: 0
     # objectness a box needs to be published
     score_threshold: 0.5
+    # when no pose has arrived for this long, the published layouts are deleted (0 = keep them)
+    stale_timeout_s: 10.0
     # fixed; checkpoint NAME(.json|.safetensors); empty = the shipped weights
     model_path: ''
     # fixed; torch device (cpu or cuda)

@@ -63,6 +63,7 @@ from p2r_ros.predictor import Predictor
 from p2r_ros.recording import parse_pose_array
 from p2r_ros.ros_process import ros_process
 from p2r_ros.stream import Job, LayoutStream, RejectedFrameError
+from p2r_ros.window import Admission
 
 OUTPUT_QOS = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)
 
@@ -98,6 +99,9 @@ class P2RNode(Node):
         self.stream = LayoutStream(predictor, self.source, make_window(values), make_settings(values))
         self.style = make_style(values)
         self.output_frame = values['output_frame']
+        self.stale_timeout_s = values['stale_timeout_s']
+        self._last_pose_ns: int | None = None        # node clock at the last accepted pose
+        self._published: tuple[str, int] | None = None  # frame and stamp of the layouts on display
         self.k4a = K4ABodySelector(values['sensor_to_world'], values['body_id'], values['world_frame'])
         self.tf_buffer = None
         if values['transform_source'] == 'tf':
@@ -113,7 +117,7 @@ class P2RNode(Node):
         self._running: Future | None = None
         self.ml_slots, self.sample_slots = MarkerSlots(), MarkerSlots()
         self.stats = {'inferences': 0, 'inference_errors': 0, 'skipped_busy': 0, 'clock_jumps': 0,
-                      'qos_incompatible': 0, 'input_lost': 0, 'published_layouts': 0}
+                      'qos_incompatible': 0, 'input_lost': 0, 'published_layouts': 0, 'stale_clears': 0}
         self.last_latency_s: float | None = None
         self.last_prediction: Prediction | None = None
         self._received_at_last_report = 0
@@ -199,6 +203,8 @@ class P2RNode(Node):
         except RejectedFrameError as rejection:
             self.get_logger().warn(f'rejected a pose message: {rejection}', throttle_duration_sec=5.0)
             return
+        if result.admission is Admission.ACCEPTED:
+            self._last_pose_ns = self.get_clock().now().nanoseconds
         if result.reset is not None:
             self.get_logger().warn(f'pose window cleared ({result.reset.replace("_", " ")}) at a '
                                    f'message stamped {stamp_ns / 1e9:.3f} s in frame {frame_id!r}')
@@ -236,10 +242,27 @@ class P2RNode(Node):
         if self._running is not None and not self._running.done():
             self.stats['skipped_busy'] += 1
             return
+        self._clear_if_stale()
         with self._lock:
             job = self.stream.take_job(want_samples=self.samples_pub.get_subscription_count() > 0)
         if job is not None:
             self._running = self._worker.submit(self._infer, job, self.output_frame, self.style)
+
+    def _clear_if_stale(self) -> None:
+        """Delete the layouts on display once the input has been silent for stale_timeout_s: the
+        person left or the tracker stopped, and boxes that nothing supports any more mislead.
+        """
+        if not self.stale_timeout_s or self._published is None or self._last_pose_ns is None:
+            return
+        silent_s = (self.get_clock().now().nanoseconds - self._last_pose_ns) / 1e9
+        if silent_s < self.stale_timeout_s:
+            return
+        frame, stamp = self._published
+        self.layout_pub.publish(self.ml_slots.clear(frame, stamp))
+        self.samples_pub.publish(self.sample_slots.clear(frame, stamp))
+        self._published = None
+        self.stats['stale_clears'] += 1
+        self.get_logger().info(f'no poses for {silent_s:.1f} s: deleted the published layouts')
 
     def _infer(self, job: Job, output_frame: str, style: MarkerStyle) -> None:
         began = time.monotonic()
@@ -260,6 +283,7 @@ class P2RNode(Node):
             self.samples_pub.publish(self.sample_slots.update(
                 sample_markers(prediction.samples, frame, stamp, style), frame, stamp))
         self.stats['published_layouts'] += 1
+        self._published = (frame, stamp)
 
     # ---- parameters --------------------------------------------------------------------------------
     def _on_set_parameters(self, params: Sequence[Parameter]) -> SetParametersResult:
@@ -284,6 +308,8 @@ class P2RNode(Node):
             return SetParametersResult(successful=False, reason=str(error))
         if 'output_frame' in changes:
             self.output_frame = changes['output_frame']
+        if 'stale_timeout_s' in changes:
+            self.stale_timeout_s = changes['stale_timeout_s']
         if 'inference_rate_hz' in changes:
             self.timer.cancel()
             self.destroy_timer(self.timer)

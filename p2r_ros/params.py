@@ -77,6 +77,8 @@ PARAMS: tuple[Param, ...] = (
           'subscribers', low=0, high=100),
     Param('sample_seed', 0, 'seed of the sampled layouts', low=0, high=2**31 - 1),
     Param('score_threshold', 0.5, 'objectness a box needs to be published', low=0.0, high=1.0),
+    Param('stale_timeout_s', 10.0, 'when no pose has arrived for this long, the published layouts are '
+          'deleted (0 = keep them)', low=0.0, high=3600.0),
     Param('model_path', '', 'checkpoint NAME(.json|.safetensors); empty = the shipped weights',
           live=False),
     Param('device', 'cpu', 'torch device (cpu or cuda)', live=False),

@@ -342,3 +342,30 @@ def test_azure_kinect_input_follows_one_body_into_the_world_frame(ros_context, e
     # The pelvis (K4ABT joint 0) is copied to the SMPL pelvis, shifted by the transform.
     np.testing.assert_allclose(window.joints[-1, 0], body_at(1.5)[0] + [1.0, 2.0, 0.0], atol=1e-6)
     node.destroy_node()
+
+
+def test_layouts_are_deleted_when_the_input_goes_silent(ros_context, executor, shipped_predictor,
+                                                        sample_30hz):
+    from visualization_msgs.msg import Marker
+
+    node = make_node(ros_context, executor, shipped_predictor, input_reliability='reliable',
+                     input_depth=1000, min_window_s=2.0, inference_rate_hz=5.0, score_threshold=0.2,
+                     stale_timeout_s=1.0)
+    tester = probe(ros_context, executor)
+    pub = tester.create_publisher(PoseArray, POSES_TOPIC, RELIABLE)
+    got: list[MarkerArray] = []
+    tester.create_subscription(MarkerArray, LAYOUT_TOPIC, got.append, RELIABLE)
+    assert spin_until(executor, lambda: pub.get_subscription_count() > 0
+                      and node.layout_pub.get_subscription_count() > 0)
+    for m in frames(sample_30hz, 300):
+        pub.publish(m)
+    assert spin_until(executor, lambda: any(m.markers for m in got))
+    shown = {(m.ns, m.id) for m in next(m for m in reversed(got) if m.markers).markers
+             if m.action == Marker.ADD}
+    assert spin_until(executor, lambda: node.counters()['stale_clears'] == 1, timeout_s=5.0)
+    assert spin_until(executor, lambda: got[-1].markers and all(
+        m.action == Marker.DELETE for m in got[-1].markers))
+    assert {(m.ns, m.id) for m in got[-1].markers} == shown
+    spin_until(executor, lambda: False, timeout_s=1.0)
+    assert node.counters()['stale_clears'] == 1  # once, not at every tick
+    node.destroy_node()
