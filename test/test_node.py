@@ -360,12 +360,12 @@ def test_layouts_are_deleted_when_the_input_goes_silent(ros_context, executor, s
     for m in frames(sample_30hz, 300):
         pub.publish(m)
     assert spin_until(executor, lambda: any(m.markers for m in got))
-    shown = {(m.ns, m.id) for m in next(m for m in reversed(got) if m.markers).markers
-             if m.action == Marker.ADD}
     assert spin_until(executor, lambda: node.counters()['stale_clears'] == 1, timeout_s=5.0)
     assert spin_until(executor, lambda: got[-1].markers and all(
         m.action == Marker.DELETE for m in got[-1].markers))
-    assert {(m.ns, m.id) for m in got[-1].markers} == shown
+    # The clear deletes exactly what the last layout before it showed.
+    shown = {(m.ns, m.id) for m in got[-2].markers if m.action == Marker.ADD}
+    assert shown and {(m.ns, m.id) for m in got[-1].markers} == shown
     spin_until(executor, lambda: False, timeout_s=1.0)
     assert node.counters()['stale_clears'] == 1  # once, not at every tick
     node.destroy_node()
