@@ -2,7 +2,7 @@
 
 Processes the bundled 30 Hz bedroom recording (128 s) with the node's default parameters and the
 shipped model, with and without sampled layouts and an output bag, and prints the real-time factor
-(recording duration / wall time) of each, at 1 and 2 torch threads.
+(recording duration / wall time) of each, at 1 and 2 torch threads, and with worker processes.
 
     .venv/bin/python bench/bench_offline.py [--bag examples/bedroom_30hz.mcap] [--repeats 3]
 """
@@ -33,24 +33,26 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--bag', type=Path, default=share_path('examples', 'bedroom_30hz.mcap'))
     parser.add_argument('--repeats', type=int, default=3)
+    parser.add_argument('--workers', type=int, default=2, help='worker processes of the last run')
     args = parser.parse_args()
     span = duration_s(args.bag)
     predictor = Predictor.load()
     print(f'{args.bag.name}: {span:.1f} s of poses')
-    for threads in (1, 2):
+    configs = [(threads, 1, samples, write) for threads in (1, 2)
+               for samples, write in ((0, False), (10, False), (10, True))]
+    configs += [(1, args.workers, 10, True)]
+    for threads, workers, samples, write in configs:
         torch.set_num_threads(threads)
-        for samples, write in ((0, False), (10, False), (10, True)):
-            values = {**defaults(), 'num_samples': samples}
-            best = float('inf')
-            for _ in range(args.repeats):
-                with tempfile.TemporaryDirectory() as tmp:
-                    began = time.perf_counter()
-                    result = process_bag(args.bag, POSES_TOPIC, predictor, values,
-                                         out_bag=Path(tmp) / 'out.mcap' if write else None, progress=False)
-                    best = min(best, time.perf_counter() - began)
-            print(f'threads={threads} samples={samples} out_bag={write}: {len(result.predictions)} layouts '
-                  f'in {best:.2f} s = {span / best:.1f}x real time', flush=True)
-
+        values = {**defaults(), 'num_samples': samples}
+        best = float('inf')
+        for _ in range(args.repeats):
+            with tempfile.TemporaryDirectory() as tmp:
+                began = time.perf_counter()
+                result = process_bag(args.bag, POSES_TOPIC, predictor, values, progress=False,
+                                     out_bag=Path(tmp) / 'out.mcap' if write else None, workers=workers)
+                best = min(best, time.perf_counter() - began)
+        print(f'threads={threads} workers={workers} samples={samples} out_bag={write}: '
+              f'{len(result.predictions)} layouts in {best:.2f} s = {span / best:.1f}x real time', flush=True)
 
 if __name__ == '__main__':
     main()

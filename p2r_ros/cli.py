@@ -125,7 +125,8 @@ def _predict_bag(args: argparse.Namespace, predictor: 'Predictor') -> None:
     values = load_params_file(args.params_file) if args.params_file else defaults()
     values.update(num_samples=args.samples, sample_seed=args.seed)
     result = process_bag(args.input, args.topic, predictor, values, out_bag=args.out_bag,
-                         storage=args.storage, force=args.force, progress=not args.quiet)
+                         storage=args.storage, force=args.force, progress=not args.quiet,
+                         workers=args.workers)
     if result.last is None:
         raise ValueError(f'{args.input}: no window of {values["min_window_s"]:g} s or more on '
                          f'{args.topic}, so no layout (counters: {result.counters})')
@@ -301,6 +302,8 @@ def build_parser() -> argparse.ArgumentParser:
     pr.add_argument('--storage', default='mcap', choices=('mcap', 'sqlite3'),
                     help='bag: storage of --out-bag (default mcap)')
     pr.add_argument('--force', action='store_true', help='bag: replace an existing --out-bag')
+    pr.add_argument('--workers', type=int, default=1,
+                    help='bag: inference processes (default 1; the output is the same)')
     pr.add_argument('--quiet', action='store_true', help='no progress bar')
     _add_pose_file_arguments(pr)
     pr.add_argument('--samples', type=int, default=10, help='sampled layouts (default 10)')

@@ -8,10 +8,13 @@ graph. Inference runs inline (there is never a busy worker to skip a tick for), 
 are always built, because the output bag is their subscriber.
 """
 
+from collections import deque
 from collections.abc import Iterator, Mapping
+from concurrent.futures import Future, ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import torch
 from tqdm import tqdm
 
 from p2r_ros.bag import BagMessage, BagWriter, read_messages, require_topic
@@ -21,7 +24,7 @@ from p2r_ros.markers import MarkerSlots, layout_markers, sample_markers, stamp_f
 from p2r_ros.params import LAYOUT_TOPIC, SAMPLES_TOPIC, make_settings, make_source, make_style, make_window
 from p2r_ros.predictor import Predictor
 from p2r_ros.recording import parse_pose_array
-from p2r_ros.stream import LayoutStream, RejectedFrameError
+from p2r_ros.stream import Job, LayoutStream, RejectedFrameError, run_job
 from p2r_ros.trajectory import Trajectory
 
 INPUT_TYPES = {'pose_array': 'geometry_msgs/msg/PoseArray',
@@ -40,6 +43,26 @@ class OfflineResult:
     def last(self) -> Prediction | None:
         """The prediction of the last window, the one that saw the most of the recording."""
         return self.predictions[-1][1] if self.predictions else None
+
+
+_worker_predictor: Predictor | None = None  # in a worker process: its own copy of the model
+
+
+def _start_worker(checkpoint: str, device: str) -> None:
+    """A worker process loads the weights itself (from safetensors) and runs one torch thread."""
+    global _worker_predictor
+    torch.set_num_threads(1)
+    _worker_predictor = Predictor.load(checkpoint, device=device)
+
+
+def _run_in_worker(job: Job) -> Prediction:
+    return run_job(_worker_predictor, job)
+
+
+def _done(prediction: Prediction) -> Future:
+    future: Future = Future()
+    future.set_result(prediction)
+    return future
 
 
 def _frames(messages: Iterator[BagMessage], topic: str, values: Mapping[str, object],
@@ -69,8 +92,17 @@ def _frames(messages: Iterator[BagMessage], topic: str, values: Mapping[str, obj
 
 def process_bag(bag: str | Path, topic: str, predictor: Predictor, values: Mapping[str, object],
                 out_bag: str | Path | None = None, storage: str = 'mcap', force: bool = False,
-                progress: bool = True) -> OfflineResult:
-    """Run the node's pipeline over a bag; with `out_bag`, write its topics plus the layouts there."""
+                progress: bool = True, workers: int = 1) -> OfflineResult:
+    """Run the node's pipeline over a bag; with `out_bag`, write its topics plus the layouts there.
+
+    Windows are independent once cut, so with workers > 1 their inference runs in that many
+    processes (one torch thread each) while this one reads the bag, cuts the windows and writes
+    everything in log-time order: the same output as one process, faster on a multi-core machine.
+    """
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ValueError(f'workers must be a positive integer, got {workers!r}')
+    if workers > 1 and 'checkpoint' not in predictor.meta:
+        raise ValueError('workers > 1 need a predictor loaded from a checkpoint (Predictor.load)')
     require_topic(bag, topic, INPUT_TYPES[values['input_type']])
     stream = LayoutStream(predictor, make_source(values), make_window(values), make_settings(values))
     style, output_frame = make_style(values), values['output_frame']
@@ -79,11 +111,13 @@ def process_bag(bag: str | Path, topic: str, predictor: Predictor, values: Mappi
     result = OfflineResult()
     writer = BagWriter(out_bag, storage=storage, force=force) if out_bag is not None else None
 
-    def tick(at_ns: int) -> None:
-        job = stream.take_job(want_samples=True)
-        if job is None:
-            return
-        prediction = stream.run(job)
+    # Writes wait in log-time order until the inference of every tick before them is done.
+    pending: deque = deque()
+    pool = (ProcessPoolExecutor(workers, initializer=_start_worker,
+                                initargs=(predictor.meta['checkpoint'], str(predictor.device)))
+            if workers > 1 else None)
+
+    def publish(at_ns: int, job: Job, prediction: Prediction) -> None:
         result.predictions.append((at_ns, prediction))
         result.last_window = job.window
         if writer is not None:
@@ -94,6 +128,28 @@ def process_bag(bag: str | Path, topic: str, predictor: Predictor, values: Mappi
             if job.with_samples:
                 writer.write('/' + SAMPLES_TOPIC, sample_slots.update(
                     sample_markers(prediction.samples, frame, stamp, style), frame, stamp), at_ns)
+
+    def flush(wait_for: int) -> None:
+        """Write from the front while its inference is done; wait while more than `wait_for` ticks
+        are in flight.
+        """
+        while pending:
+            kind, *item = pending[0]
+            if kind == 'tick':
+                at_ns, job, future = item
+                if not future.done() and sum(p[0] == 'tick' for p in pending) <= wait_for:
+                    return
+                publish(at_ns, job, future.result())
+            elif writer is not None:
+                writer.write_raw(*item)
+            pending.popleft()
+
+    def tick(at_ns: int) -> None:
+        job = stream.take_job(want_samples=True)
+        if job is not None:
+            future = pool.submit(_run_in_worker, job) if pool else _done(stream.run(job))
+            pending.append(('tick', at_ns, job, future))
+            flush(2 * workers)
 
     def run() -> None:
         next_tick = None
@@ -114,16 +170,21 @@ def process_bag(bag: str | Path, topic: str, predictor: Predictor, values: Mappi
                     stream.add(*frame)
                 except RejectedFrameError:
                     pass  # counted by the stream, as the node counts it
-            if writer is not None:
-                writer.write_raw(message.topic, message.msgtype, message.raw, message.log_time_ns)
+            pending.append(('raw', message.topic, message.msgtype, message.raw, message.log_time_ns))
+            flush(2 * workers)
         if next_tick is not None:
             tick(next_tick)  # the timer fires once more after the last message, as a live node's would
+        flush(0)
 
-    if writer is None:
-        run()
-    else:
-        with writer:
+    try:
+        if writer is None:
             run()
+        else:
+            with writer:
+                run()
+    finally:
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
     result.counters = {'received': stream.received, **stream.window.counters,
                        **{f'rejected_{k}': v for k, v in stream.rejected.items()},
                        **{f'skipped_{k}': v for k, v in stream.skipped.items()},

@@ -43,7 +43,7 @@ class Predictor:
             raise ValueError(f'checkpoint {path} does not fit its own config: '
                              f'{str(error).splitlines()[0]}') from None
         return cls(model.to(device), DecodeConfig.from_mapping(meta['decode'], 'checkpoint decode'),
-                   meta)
+                   {**meta, 'checkpoint': str(path)})
 
     @classmethod
     def untrained(cls, preset: str = 'small', seed: int = 0) -> 'Predictor':

@@ -138,10 +138,13 @@ class LayoutStream:
 
     def run(self, job: Job) -> Prediction:
         """Inference on a job's window: the maximum-likelihood layout, and samples if asked."""
-        settings = job.settings
-        if job.with_samples:
-            return self.predictor.predict_with_samples(job.window, settings.num_samples,
-                                                       settings.sample_seed,
-                                                       threshold=settings.score_threshold)
-        return Prediction(ml=self.predictor.predict(job.window, threshold=settings.score_threshold),
-                          samples=())
+        return run_job(self.predictor, job)
+
+
+def run_job(predictor: Predictor, job: Job) -> Prediction:
+    """A job's inference with a given predictor (offline workers hold their own copy)."""
+    settings = job.settings
+    if job.with_samples:
+        return predictor.predict_with_samples(job.window, settings.num_samples, settings.sample_seed,
+                                              threshold=settings.score_threshold)
+    return Prediction(ml=predictor.predict(job.window, threshold=settings.score_threshold), samples=())

@@ -209,3 +209,22 @@ def test_sqlite3_recordings_go_through_the_same_pipeline(tmp_path, sample_30hz, 
     from_mcap = process_bag(recording, POSES_TOPIC, shipped_predictor, values(num_samples=0), progress=False)
     assert [p.ml for _, p in from_db3.predictions] == [p.ml for _, p in from_mcap.predictions]
     assert bag_topics(tmp_path / 'out_db3')['/p2r/layout'] == 'visualization_msgs/msg/MarkerArray'
+
+
+def test_worker_processes_give_the_single_process_output(tmp_path, recording, shipped_predictor):
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # as in the workers, so that the float sums run in the same order
+    try:
+        one = process_bag(recording, POSES_TOPIC, shipped_predictor, values(), out_bag=tmp_path / '1.mcap',
+                          progress=False)
+    finally:
+        torch.set_num_threads(threads)
+    two = process_bag(recording, POSES_TOPIC, shipped_predictor, values(), out_bag=tmp_path / '2.mcap',
+                      progress=False, workers=2)
+    assert [(t, p) for t, p in one.predictions] == [(t, p) for t, p in two.predictions]
+    assert [(m.topic, m.log_time_ns, m.decode()) for m in read_messages(tmp_path / '1.mcap')] == \
+        [(m.topic, m.log_time_ns, m.decode()) for m in read_messages(tmp_path / '2.mcap')]
+    with pytest.raises(ValueError, match='workers'):
+        process_bag(recording, POSES_TOPIC, shipped_predictor, values(), workers=0)
