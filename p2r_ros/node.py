@@ -54,6 +54,7 @@ from p2r_ros.params import (
     STYLE_PARAMS,
     Param,
     check_value,
+    check_values,
     make_settings,
     make_source,
     make_style,
@@ -86,10 +87,7 @@ class P2RNode(Node):
         for param in PARAMS:
             self.declare_parameter(param.name, param.default, _descriptor(param))
         values = {p.name: self.get_parameter(p.name).value for p in PARAMS}
-        for name, value in values.items():
-            reason = check_value(name, value)
-            if reason:
-                raise ValueError(reason)
+        check_values(values)
 
         self.source = make_source(values)
         if predictor is None:
@@ -320,10 +318,7 @@ class P2RNode(Node):
     def counters(self) -> dict[str, int]:
         """Every count the node keeps: received, window admissions and resets, rejections, skips."""
         with self._lock:
-            stream = self.stream
-            out = {'received': stream.received, **stream.window.counters,
-                   **{f'rejected_{k}': v for k, v in stream.rejected.items()},
-                   **{f'skipped_{k}': v for k, v in stream.skipped.items()}}
+            out = self.stream.counters()
         out.update(self.stats)
         return out
 

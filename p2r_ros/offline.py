@@ -185,8 +185,5 @@ def process_bag(bag: str | Path, topic: str, predictor: Predictor, values: Mappi
     finally:
         if pool is not None:
             pool.shutdown(cancel_futures=True)
-    result.counters = {'received': stream.received, **stream.window.counters,
-                       **{f'rejected_{k}': v for k, v in stream.rejected.items()},
-                       **{f'skipped_{k}': v for k, v in stream.skipped.items()},
-                       'inferences': len(result.predictions)}
+    result.counters = {**stream.counters(), 'inferences': len(result.predictions)}
     return result

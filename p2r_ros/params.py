@@ -131,11 +131,19 @@ def load_params_file(path: str | Path) -> dict[str, object]:
         raise ValueError(f'{path}: unknown p2r_node parameters {unknown}')
     values = defaults()
     values.update({k: v for k, v in block.items() if k in PARAM_BY_NAME})
+    try:
+        check_values(values)
+    except ValueError as error:
+        raise ValueError(f'{path}: {error}') from None
+    return values
+
+
+def check_values(values: Mapping[str, object]) -> None:
+    """A ValueError with the reason of the first unusable value of a complete parameter set."""
     for name, value in values.items():
         reason = check_value(name, value)
         if reason:
-            raise ValueError(f'{path}: {reason}')
-    return values
+            raise ValueError(reason)
 
 
 def make_source(values: Mapping[str, object]) -> PoseSource:

@@ -104,6 +104,12 @@ class LayoutStream:
         self.skipped: Counter[str] = Counter()
         self.received = 0
 
+    def counters(self) -> dict[str, int]:
+        """Messages received, window admissions and resets, rejections and skipped ticks by reason."""
+        return {'received': self.received, **self.window.counters,
+                **{f'rejected_{k}': v for k, v in self.rejected.items()},
+                **{f'skipped_{k}': v for k, v in self.skipped.items()}}
+
     def update(self, **changes: object) -> None:
         """Apply new settings (validated as a whole before any takes effect)."""
         self.settings = replace(self.settings, **changes)
