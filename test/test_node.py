@@ -48,6 +48,17 @@ def probe(ros_context, executor, name='probe'):
     return node
 
 
+def stream_and_listen(ros_context, executor, node):
+    """A reliable pose publisher and a list filling with the node's layouts, both matched."""
+    tester = probe(ros_context, executor)
+    pub = tester.create_publisher(PoseArray, POSES_TOPIC, RELIABLE)
+    got: list[MarkerArray] = []
+    tester.create_subscription(MarkerArray, LAYOUT_TOPIC, got.append, RELIABLE)
+    assert spin_until(executor, lambda: pub.get_subscription_count() > 0
+                      and node.layout_pub.get_subscription_count() > 0)
+    return pub, got
+
+
 def frames(sample, count, first=0):
     """PoseArrays of a generated 30 fps sequence, stamped at 30 Hz from START_NS."""
     return [pose_array(sample.joints[i], START_NS + i * FRAME_NS, 'world')
@@ -59,12 +70,7 @@ def test_streamed_sequence_gives_the_predictors_layouts(ros_context, executor, s
     settings = dict(input_reliability='reliable', input_depth=5000, window_s=20.0, min_window_s=8.0,
                     inference_rate_hz=4.0, min_new_frames=30)
     node = make_node(ros_context, executor, shipped_predictor, **settings)
-    tester = probe(ros_context, executor)
-    pub = tester.create_publisher(PoseArray, POSES_TOPIC, RELIABLE)
-    got: list[MarkerArray] = []
-    tester.create_subscription(MarkerArray, LAYOUT_TOPIC, got.append, RELIABLE)
-    assert spin_until(executor, lambda: pub.get_subscription_count() > 0
-                      and node.layout_pub.get_subscription_count() > 0)
+    pub, got = stream_and_listen(ros_context, executor, node)
     messages = frames(sample_30hz, min(len(sample_30hz.joints), 30 * 40))
     sent = iter(messages)
     began = time.monotonic()
@@ -351,12 +357,7 @@ def test_layouts_are_deleted_when_the_input_goes_silent(ros_context, executor, s
     node = make_node(ros_context, executor, shipped_predictor, input_reliability='reliable',
                      input_depth=1000, min_window_s=2.0, inference_rate_hz=5.0, score_threshold=0.2,
                      stale_timeout_s=1.0)
-    tester = probe(ros_context, executor)
-    pub = tester.create_publisher(PoseArray, POSES_TOPIC, RELIABLE)
-    got: list[MarkerArray] = []
-    tester.create_subscription(MarkerArray, LAYOUT_TOPIC, got.append, RELIABLE)
-    assert spin_until(executor, lambda: pub.get_subscription_count() > 0
-                      and node.layout_pub.get_subscription_count() > 0)
+    pub, got = stream_and_listen(ros_context, executor, node)
     for m in frames(sample_30hz, 300):
         pub.publish(m)
     assert spin_until(executor, lambda: any(m.markers for m in got))
