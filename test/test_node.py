@@ -278,11 +278,14 @@ def test_sim_time_stamps_and_a_backward_clock_jump_clears_the_window(ros_context
         pub.publish(m)
     assert spin_until(executor, lambda: node.counters()['received'] == 150)
     assert node.counters()['inferences'] == 0  # no /clock yet: the timer has not run
-    t = {'ns': START_NS}
+    t = {'ns': START_NS, 'wall': time.monotonic()}
 
-    def advance():  # sim time runs with the stamps; the node's 2 Hz timer follows it
-        t['ns'] += 100_000_000
-        clock.publish(Clock(clock=Time(nanoseconds=t['ns']).to_msg()))
+    def advance():  # sim time runs with the stamps, 10x faster than wall time; the 2 Hz timer follows
+        now = time.monotonic()
+        if now - t['wall'] >= 0.01:  # unpaced, the timer would fire thousands of times a second
+            t['ns'] += 100_000_000
+            t['wall'] = now
+            clock.publish(Clock(clock=Time(nanoseconds=t['ns']).to_msg()))
     assert spin_until(executor, lambda: node.counters()['inferences'] >= 1, step=advance, timeout_s=15.0)
     assert node.get_clock().now().nanoseconds >= START_NS
     assert node.last_prediction.ml.stamp_ns == START_NS + 149 * FRAME_NS
