@@ -9,6 +9,7 @@ and the node process's CPU use and RSS over time.
 
 import argparse
 import os
+import struct
 import subprocess
 import sys
 import time
@@ -21,6 +22,7 @@ from geometry_msgs.msg import PoseArray
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.serialization import serialize_message
 from visualization_msgs.msg import MarkerArray
 
 from p2r_ros.data import open_dataset
@@ -35,12 +37,23 @@ TICKS = os.sysconf('SC_CLK_TCK')
 
 
 def process_sample(pid: int) -> tuple[float, float]:
-    """(CPU seconds so far, RSS MiB) of a process, from /proc."""
-    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
-    cpu = (int(fields[11]) + int(fields[12])) / TICKS
-    rss_kb = next(int(line.split()[1]) for line in Path(f'/proc/{pid}/status').read_text().splitlines()
-                  if line.startswith('VmRSS'))
-    return cpu, rss_kb / 1024
+    """(CPU seconds so far, RSS MiB) of a process and its children (the inference worker), from
+    /proc.
+    """
+    cpu = rss = 0.0
+    for each in [pid, *map(int, Path(f'/proc/{pid}/task/{pid}/children').read_text().split())]:
+        fields = Path(f'/proc/{each}/stat').read_text().rsplit(')', 1)[1].split()
+        cpu += (int(fields[11]) + int(fields[12])) / TICKS
+        rss += next(int(line.split()[1]) for line in Path(f'/proc/{each}/status').read_text().splitlines()
+                    if line.startswith('VmRSS')) / 1024
+    return cpu, rss
+
+
+def stamped(payload: bytes, stamp_ns: int) -> bytes:
+    """A serialised PoseArray with its header stamp set (CDR little-endian: the stamp's sec and
+    nanosec follow the 4-byte encapsulation header).
+    """
+    return payload[:4] + struct.pack('<iI', *divmod(stamp_ns, 1_000_000_000)) + payload[12:]
 
 
 def motion(seed: int = 5) -> np.ndarray:
@@ -53,12 +66,17 @@ def motion(seed: int = 5) -> np.ndarray:
     return sample.joints
 
 
-def run_rate(rate: float, seconds: float, joints: np.ndarray, inference_hz: float) -> dict:
+def run_rate(rate: float, seconds: float, joints: np.ndarray, inference_hz: float,
+             threads: int) -> dict:
     """One node process fed at `rate` for `seconds`."""
     up = resample_to_rate(Trajectory.from_array(joints, fps=30.0), rate).joints
+    # Serialised once, stamped at publish: the publisher shares the node's two cores, and building
+    # 22 Pose objects per message would cost it more CPU than the node spends taking them.
+    payloads = [serialize_message(pose_array(frame, 0, 'world')) for frame in up]
     node_proc = subprocess.Popen(
         [str(Path(sys.executable).parent / 'p2r_node'), '--ros-args', '-p',
-         f'inference_rate_hz:={inference_hz}', '-p', 'diagnostics_period_s:=1.0'],
+         f'inference_rate_hz:={inference_hz}', '-p', 'diagnostics_period_s:=1.0',
+         '-p', f'threads:={threads}'],
         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     context = rclpy.Context()
     rclpy.init(context=context)
@@ -98,7 +116,7 @@ def run_rate(rate: float, seconds: float, joints: np.ndarray, inference_hz: floa
         while (now := time.monotonic()) - start < seconds:
             due = int((now - start) / period) + 1
             while sent < due:
-                pub.publish(pose_array(up[sent % len(up)], time.time_ns(), 'world'))
+                pub.publish(stamped(payloads[sent % len(payloads)], time.time_ns()))
                 sent += 1
             if now >= next_sample:
                 samples.append((now - start, *process_sample(node_proc.pid)))
@@ -131,12 +149,13 @@ def main() -> None:
     parser.add_argument('--rates', type=float, nargs='+', default=[60.0, 120.0, 240.0])
     parser.add_argument('--seconds', type=float, default=60.0)
     parser.add_argument('--inference-hz', type=float, default=1.0)
+    parser.add_argument('--threads', type=int, default=1, help="the node's torch threads")
     args = parser.parse_args()
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     os.environ.setdefault('ROS_DOMAIN_ID', '77')
     joints = motion()
     for rate in args.rates:
-        result = run_rate(rate, args.seconds, joints, args.inference_hz)
+        result = run_rate(rate, args.seconds, joints, args.inference_hz, args.threads)
         print(' '.join(f'{k}={v}' for k, v in result.items()), flush=True)
 
 

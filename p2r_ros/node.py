@@ -26,7 +26,7 @@ from rclpy.clock import JumpThreshold, TimeJump
 from rclpy.duration import Duration
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterException
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
@@ -95,6 +95,7 @@ class P2RNode(Node):
             torch.set_num_threads(values['threads'])
             predictor = Predictor.load(values['model_path'] or None, device=values['device'])
         self.stream = LayoutStream(predictor, self.source, make_window(values), make_settings(values))
+        predictor.warm_up()  # the first window then costs what every later one costs
         self.style = make_style(values)
         self.output_frame = values['output_frame']
         self.stale_timeout_s = values['stale_timeout_s']
@@ -115,7 +116,8 @@ class P2RNode(Node):
         self._running: Future | None = None
         self.ml_slots, self.sample_slots = MarkerSlots(), MarkerSlots()
         self.stats = {'inferences': 0, 'inference_errors': 0, 'skipped_busy': 0, 'clock_jumps': 0,
-                      'qos_incompatible': 0, 'input_lost': 0, 'published_layouts': 0, 'stale_clears': 0}
+                      'qos_incompatible': 0, 'input_lost': 0, 'published_layouts': 0, 'stale_clears': 0,
+                      'skipped_stale_input': 0}
         self.last_latency_s: float | None = None
         self.last_prediction: Prediction | None = None
         self._received_at_last_report = 0
@@ -202,7 +204,8 @@ class P2RNode(Node):
             self.get_logger().warn(f'rejected a pose message: {rejection}', throttle_duration_sec=5.0)
             return
         if result.admission is Admission.ACCEPTED:
-            self._last_pose_ns = self.get_clock().now().nanoseconds
+            # Under sim time before the first /clock, the node clock reads 0: no arrival time yet.
+            self._last_pose_ns = self.get_clock().now().nanoseconds or None
         if result.reset is not None:
             self.get_logger().warn(f'pose window cleared ({result.reset.replace("_", " ")}) at a '
                                    f'message stamped {stamp_ns / 1e9:.3f} s in frame {frame_id!r}')
@@ -211,6 +214,7 @@ class P2RNode(Node):
         with self._lock:
             had = len(self.stream.window)
             self.stream.window.clear()
+            self._last_pose_ns = None  # a time on the clock before the jump
             self.stats['clock_jumps'] += 1
         self.get_logger().warn(f'ROS time jumped by {jump.delta.nanoseconds / 1e9:+.3f} s: cleared the '
                                f'pose window ({had} frames)')
@@ -240,27 +244,35 @@ class P2RNode(Node):
         if self._running is not None and not self._running.done():
             self.stats['skipped_busy'] += 1
             return
-        self._clear_if_stale()
+        if self._input_is_stale():
+            # Whatever the window still holds is older than the timeout: no new layouts from it.
+            self.stats['skipped_stale_input'] += 1
+            self._clear_published()
+            return
         with self._lock:
             job = self.stream.take_job(want_samples=self.samples_pub.get_subscription_count() > 0)
         if job is not None:
             self._running = self._worker.submit(self._infer, job, self.output_frame, self.style)
 
-    def _clear_if_stale(self) -> None:
-        """Delete the layouts on display once the input has been silent for stale_timeout_s: the
-        person left or the tracker stopped, and boxes that nothing supports any more mislead.
-        """
-        if not self.stale_timeout_s or self._published is None or self._last_pose_ns is None:
-            return
+    def _input_is_stale(self) -> bool:
+        """Whether no pose has arrived for stale_timeout_s (0 = never stale)."""
+        if not self.stale_timeout_s or self._last_pose_ns is None:
+            return False
         silent_s = (self.get_clock().now().nanoseconds - self._last_pose_ns) / 1e9
-        if silent_s < self.stale_timeout_s:
+        return silent_s >= self.stale_timeout_s
+
+    def _clear_published(self) -> None:
+        """Delete the layouts on display, once: the person left or the tracker stopped, and boxes
+        that nothing supports any more mislead.
+        """
+        if self._published is None:
             return
         frame, stamp = self._published
         self.layout_pub.publish(self.ml_slots.clear(frame, stamp))
         self.samples_pub.publish(self.sample_slots.clear(frame, stamp))
         self._published = None
         self.stats['stale_clears'] += 1
-        self.get_logger().info(f'no poses for {silent_s:.1f} s: deleted the published layouts')
+        self.get_logger().info(f'no poses for {self.stale_timeout_s:g} s: deleted the published layouts')
 
     def _infer(self, job: Job, output_frame: str, style: MarkerStyle) -> None:
         began = time.monotonic()
@@ -360,7 +372,10 @@ def main(args: list[str] | None = None) -> int:
         except (ValueError, ParameterException) as error:  # bad parameters or weights, in one line
             print(f'p2r_node: {error}', file=sys.stderr)
             return 2
-        executor = SingleThreadedExecutor()
+        # rclpy's C++ events executor: at 240 poses a second it takes about half the CPU of the
+        # SingleThreadedExecutor, and the time it holds the GIL is time stolen from inference
+        # (measured with bench/bench_node.py: docs/BENCHMARKS.md).
+        executor = EventsExecutor()
         executor.add_node(node)
         try:
             while not stop.is_set() and rclpy.ok():

@@ -53,6 +53,16 @@ class Predictor:
         return cls(P2RNet(config), DecodeConfig.from_preset(preset),
                    {'preset': preset, 'model': asdict(config), 'untrained': True})
 
+    def warm_up(self, samples: int = 2) -> None:
+        """Run the model twice on a made-up window, so that the first real window does not pay
+        for the allocator's and the kernels' first-call set-up (3-7x a warm call on a CPU).
+        """
+        joints = np.random.default_rng(0).normal(0.0, 0.3, (64, 22, 3))
+        joints[..., 2] += 1.0
+        window = Trajectory.from_array(joints, fps=5.0)
+        for _ in range(2):
+            self.predict_with_samples(window, samples)
+
     @property
     def num_frames(self) -> int:
         """Frames the model resamples every window to."""

@@ -370,6 +370,10 @@ def test_layouts_are_deleted_when_the_input_goes_silent(ros_context, executor, s
     # The clear deletes exactly what the last layout before it showed.
     shown = {(m.ns, m.id) for m in got[-2].markers if m.action == Marker.ADD}
     assert shown and {(m.ns, m.id) for m in got[-1].markers} == shown
+    done = node.counters()['inferences']
     spin_until(executor, lambda: False, timeout_s=1.0)
-    assert node.counters()['stale_clears'] == 1  # once, not at every tick
+    after = node.counters()
+    assert after['stale_clears'] == 1  # once, not at every tick
+    # What the window still holds is as old as the silence: no new layouts come from it.
+    assert after['inferences'] == done and after['skipped_stale_input'] >= 4
     node.destroy_node()
