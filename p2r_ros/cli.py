@@ -18,7 +18,8 @@ if TYPE_CHECKING:  # the commands import what they need when they run, to start 
 def _generate(args: argparse.Namespace) -> None:
     from p2r_ros.synth.dataset import default_options, generate_dataset
 
-    options = default_options(args.sequences, rooms=args.rooms, seed=args.seed, fps=args.fps)
+    options = default_options(args.sequences, rooms=args.rooms, seed=args.seed, fps=args.fps,
+                              rooms_per_house=args.rooms_per_house)
     manifest = generate_dataset(args.out, options, workers=args.workers, force=args.force,
                                 progress=not args.quiet)
     counts = manifest['counts']
@@ -114,6 +115,17 @@ def _predict(args: argparse.Namespace) -> None:
     _print_layout(prediction, args.out)
 
 
+def _set_threads(values: dict) -> None:
+    """Torch threads as the node's `threads` parameter says (default 1), not one per core: a
+    window's operators are too small to share, and with any other load on the machine torch's
+    spinning thread pool stalls on the busy core (`p2r demo` took 58 s at 2 threads beside a
+    training run, 17 s at 1; docs/BENCHMARKS.md).
+    """
+    import torch
+
+    torch.set_num_threads(values['threads'])
+
+
 def _predict_bag(args: argparse.Namespace, predictor: 'Predictor') -> None:
     """A recording through the node's pipeline on bag time (p2r_ros/offline.py)."""
     from p2r_ros.offline import process_bag
@@ -124,6 +136,7 @@ def _predict_bag(args: argparse.Namespace, predictor: 'Predictor') -> None:
         raise ValueError('pass --out FILE.json, --out-bag BAG, or both')
     values = load_params_file(args.params_file) if args.params_file else defaults()
     values.update(num_samples=args.samples, sample_seed=args.seed)
+    _set_threads(values)
     result = process_bag(args.input, args.topic, predictor, values, out_bag=args.out_bag,
                          storage=args.storage, force=args.force, progress=not args.quiet,
                          workers=args.workers)
@@ -184,11 +197,13 @@ def _demo(args: argparse.Namespace) -> None:
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    values = defaults()
+    _set_threads(values)
     predictor = Predictor.load()
-    for bag, stem in ((Path(args.bag) if args.bag else share_path('examples', 'bedroom_30hz.mcap'), 'layout'),
+    for bag, stem in ((Path(args.bag) if args.bag else share_path('examples', 'house_30hz.mcap'), 'layout'),
                       (share_path('examples', 'pose2room_demo_5hz.mcap'), 'pose2room')):
         print(f'{bag.name}: the p2r_node pipeline on bag time ...', flush=True)
-        result = process_bag(bag, POSES_TOPIC, predictor, defaults(), out_bag=out / f'{stem}.mcap',
+        result = process_bag(bag, POSES_TOPIC, predictor, values, out_bag=out / f'{stem}.mcap',
                              force=True, progress=False)
         if result.last is None:
             raise ValueError(f'{bag}: too short for a layout')
@@ -231,6 +246,9 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument('--seed', type=int, default=0, help='random seed (default 0)')
     gen.add_argument('--workers', type=int, default=1, help='parallel processes (default 1)')
     gen.add_argument('--fps', type=float, help='stored frame rate, a divisor of 30 (default 5)')
+    gen.add_argument('--rooms-per-house', type=int, default=1,
+                     help='rooms of different kinds joined door to door into one floor, walked '
+                          'through in one sequence (default 1)')
     gen.add_argument('--force', action='store_true', help='replace a non-empty output directory')
     gen.add_argument('--quiet', action='store_true', help='no progress bar')
     gen.set_defaults(run=_generate)

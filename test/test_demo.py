@@ -2,18 +2,26 @@
 
 import json
 
+import numpy as np
+
 from p2r_ros.bag import bag_topics
 from p2r_ros.cli import main
+from p2r_ros.recording import read_ground_truth
 from p2r_ros.resources import share_path
 
 
 def test_bundled_recordings_are_small_and_carry_what_the_demo_needs():
-    bedroom = share_path('examples', 'bedroom_30hz.mcap')
-    demo = share_path('examples', 'pose2room_demo_5hz.mcap')
-    assert bedroom.stat().st_size <= 5_000_000 and demo.stat().st_size <= 5_000_000
-    assert bag_topics(bedroom) == {'/skeleton/poses': 'geometry_msgs/msg/PoseArray',
-                                   '/p2r/ground_truth': 'visualization_msgs/msg/MarkerArray'}
+    house, bedroom, demo = (share_path('examples', name) for name in (
+        'house_30hz.mcap', 'bedroom_30hz.mcap', 'pose2room_demo_5hz.mcap'))
+    for bag in (house, bedroom, demo):
+        assert bag.stat().st_size <= 5_000_000
+    for generated in (house, bedroom):
+        assert bag_topics(generated) == {'/skeleton/poses': 'geometry_msgs/msg/PoseArray',
+                                         '/p2r/ground_truth': 'visualization_msgs/msg/MarkerArray'}
     assert bag_topics(demo) == {'/skeleton/poses': 'geometry_msgs/msg/PoseArray'}
+    # The house's ground truth spans both of its rooms: objects more than 5 m apart.
+    boxes, labels = read_ground_truth(house)
+    assert len(labels) == 9 and np.ptp(boxes[:, 0]) > 5.0 and {'bed', 'toilet'} <= set(labels)
 
 
 def test_demo_writes_markers_layouts_pictures_and_the_table(tmp_path, capsys):

@@ -22,10 +22,14 @@ from tqdm import tqdm
 from p2r_ros.data import FORMAT, FORMAT_VERSION, MANIFEST, SHARD_DIR, write_shard
 from p2r_ros.resources import load_config
 from p2r_ros.synth import GENERATOR_VERSION
+from p2r_ros.synth.house import join_rooms
 from p2r_ros.synth.navigation import Navigator
 from p2r_ros.synth.rooms import generate_room
 from p2r_ros.synth.scene import ROOM_KINDS
 from p2r_ros.synth.sequence import GenerationError, generate_sequence
+
+MAX_ROOMS_PER_HOUSE = 3  # each join uses up a door of the house; rooms have one or two
+_HOUSE_TRIES = 20
 
 
 @dataclass(frozen=True)
@@ -40,6 +44,7 @@ class GenerateOptions:
     sequences_per_shard: int
     max_targets: int
     max_attempts: int
+    rooms_per_house: int = 1  # > 1: each "room" is that many rooms joined door to door
 
     def room_of(self, sequence_id: int) -> int:
         """Index of the room a sequence is recorded in."""
@@ -47,11 +52,16 @@ class GenerateOptions:
 
 
 def default_options(sequences: int, rooms: int | None = None, seed: int = 0,
-                    fps: float | None = None) -> GenerateOptions:
-    """Options from config/generator.yaml, overridden by the arguments given."""
+                    fps: float | None = None, rooms_per_house: int = 1) -> GenerateOptions:
+    """Options from config/generator.yaml, overridden by the arguments given. In a house of
+    several rooms, a sequence has up to max_targets interactions per room.
+    """
     config = load_config('generator.yaml')
     if sequences < 1:
         raise ValueError(f'--sequences must be at least 1, got {sequences}')
+    if not 1 <= rooms_per_house <= MAX_ROOMS_PER_HOUSE:
+        raise ValueError(f'--rooms-per-house must be between 1 and {MAX_ROOMS_PER_HOUSE}, '
+                         f'got {rooms_per_house}')
     rooms = rooms if rooms is not None else math.ceil(sequences / config['sequences_per_room'])
     if not 1 <= rooms <= sequences:
         raise ValueError(f'--rooms must be between 1 and the sequence count {sequences}, got {rooms}')
@@ -60,8 +70,9 @@ def default_options(sequences: int, rooms: int | None = None, seed: int = 0,
         fps=float(fps if fps is not None else config['store_fps']),
         internal_fps=float(config['internal_fps']),
         sequences_per_shard=int(config['sequences_per_shard']),
-        max_targets=int(config['max_targets']),
+        max_targets=int(config['max_targets']) * rooms_per_house,
         max_attempts=int(config['max_attempts']),
+        rooms_per_house=rooms_per_house,
     )
 
 
@@ -70,15 +81,29 @@ def room_id(index: int) -> str:
     return f'room_{index:05d}'
 
 
-def room_kind(index: int) -> str:
-    """Kind of the index-th room: the kinds take turns, so every dataset has all of them."""
-    return ROOM_KINDS[index % len(ROOM_KINDS)]
+def room_kind(index: int, rooms_per_house: int = 1) -> str:
+    """Kind of the index-th room: the kinds take turns, so every dataset has all of them; a
+    house's rooms are of different kinds ('bedroom+living_room').
+    """
+    return '+'.join(ROOM_KINDS[(index * rooms_per_house + k) % len(ROOM_KINDS)]
+                    for k in range(rooms_per_house))
 
 
 @lru_cache(maxsize=2)
-def _room_and_navigator(seed: int, index: int) -> tuple:
+def _room_and_navigator(seed: int, index: int, rooms_per_house: int = 1) -> tuple:
     rng = np.random.default_rng([seed, 1, index])
-    room = generate_room(room_id(index), rng, kind=room_kind(index))
+    kinds = room_kind(index, rooms_per_house).split('+')
+    room = generate_room(room_id(index), rng, kind=kinds[0])
+    for k, kind in enumerate(kinds[1:], 1):
+        for _ in range(_HOUSE_TRIES):  # another room of the kind when this one fits at no door
+            try:
+                room = join_rooms(room, generate_room(f'{room_id(index)}.{k}', rng, kind=kind), rng,
+                                  room_id(index))
+                break
+            except ValueError:
+                continue
+        else:
+            raise RuntimeError(f'{room_id(index)}: no {kind} fits at a door of {room.kind}')
     return room, Navigator(room)
 
 
@@ -89,7 +114,8 @@ def _generate_shard(task: tuple[GenerateOptions, int, Path]) -> dict:
     last = min(first + options.sequences_per_shard, options.sequences)
     samples, failures = [], []
     for sequence_id in range(first, last):
-        room, nav = _room_and_navigator(options.seed, options.room_of(sequence_id))
+        room, nav = _room_and_navigator(options.seed, options.room_of(sequence_id),
+                                        options.rooms_per_house)
         rng = np.random.default_rng([options.seed, 2, sequence_id])
         try:
             samples.append(generate_sequence(
@@ -207,7 +233,7 @@ def _manifest(options: GenerateOptions, shards: list[dict]) -> dict:
         'class_histogram': dict(sorted(classes.items())),
         'interaction_histogram': dict(sorted(interactions.items())),
         'targets_histogram': {str(k): v for k, v in sorted(Counter(targets).items())},
-        'rooms': {room_id(r): room_kind(r) for r in rooms},
+        'rooms': {room_id(r): room_kind(r, options.rooms_per_house) for r in rooms},
         'sequence_rooms': [room_id(options.room_of(i)) for i in ids],
         'failures': failures[:20],
         'splits': make_splits(options, ids),
