@@ -64,7 +64,6 @@ from p2r_ros.predictor import Predictor
 from p2r_ros.recording import parse_pose_array
 from p2r_ros.ros_process import ros_process
 from p2r_ros.stream import Job, LayoutStream, RejectedFrameError
-from p2r_ros.window import Admission
 
 OUTPUT_QOS = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)
 
@@ -98,8 +97,6 @@ class P2RNode(Node):
         predictor.warm_up()  # the first window then costs what every later one costs
         self.style = make_style(values)
         self.output_frame = values['output_frame']
-        self.stale_timeout_s = values['stale_timeout_s']
-        self._last_pose_ns: int | None = None        # node clock at the last accepted pose
         self._published: tuple[str, int] | None = None  # frame and stamp of the layouts on display
         self.k4a = K4ABodySelector(values['sensor_to_world'], values['body_id'], values['world_frame'])
         self.tf_buffer = None
@@ -116,8 +113,7 @@ class P2RNode(Node):
         self._running: Future | None = None
         self.ml_slots, self.sample_slots = MarkerSlots(), MarkerSlots()
         self.stats = {'inferences': 0, 'inference_errors': 0, 'skipped_busy': 0, 'clock_jumps': 0,
-                      'qos_incompatible': 0, 'input_lost': 0, 'published_layouts': 0, 'stale_clears': 0,
-                      'skipped_stale_input': 0}
+                      'qos_incompatible': 0, 'input_lost': 0, 'published_layouts': 0, 'stale_clears': 0}
         self.last_latency_s: float | None = None
         self.last_prediction: Prediction | None = None
         self._received_at_last_report = 0
@@ -197,15 +193,14 @@ class P2RNode(Node):
         self._add(stamp_from_msg(stamp), self.k4a.world_frame, points)
 
     def _add(self, stamp_ns: int, frame_id: str, points: np.ndarray) -> None:
+        # Under sim time before the first /clock the node clock reads 0: no arrival time yet.
+        arrival_ns = self.get_clock().now().nanoseconds or None
         try:
             with self._lock:
-                result = self.stream.add(stamp_ns, frame_id, points)
+                result = self.stream.add(stamp_ns, frame_id, points, arrival_ns)
         except RejectedFrameError as rejection:
             self.get_logger().warn(f'rejected a pose message: {rejection}', throttle_duration_sec=5.0)
             return
-        if result.admission is Admission.ACCEPTED:
-            # Under sim time before the first /clock, the node clock reads 0: no arrival time yet.
-            self._last_pose_ns = self.get_clock().now().nanoseconds or None
         if result.reset is not None:
             self.get_logger().warn(f'pose window cleared ({result.reset.replace("_", " ")}) at a '
                                    f'message stamped {stamp_ns / 1e9:.3f} s in frame {frame_id!r}')
@@ -213,8 +208,7 @@ class P2RNode(Node):
     def _on_time_jump(self, jump: TimeJump) -> None:
         with self._lock:
             had = len(self.stream.window)
-            self.stream.window.clear()
-            self._last_pose_ns = None  # a time on the clock before the jump
+            self.stream.clear()
             self.stats['clock_jumps'] += 1
         self.get_logger().warn(f'ROS time jumped by {jump.delta.nanoseconds / 1e9:+.3f} s: cleared the '
                                f'pose window ({had} frames)')
@@ -244,27 +238,17 @@ class P2RNode(Node):
         if self._running is not None and not self._running.done():
             self.stats['skipped_busy'] += 1
             return
-        if self._input_is_stale():
-            # Whatever the window still holds is older than the timeout: no new layouts from it.
-            self.stats['skipped_stale_input'] += 1
-            self._clear_published()
-            return
+        now_ns = self.get_clock().now().nanoseconds or None
         with self._lock:
-            job = self.stream.take_job(want_samples=self.samples_pub.get_subscription_count() > 0)
+            job = self.stream.take_job(self.samples_pub.get_subscription_count() > 0, now_ns)
+            stale = self.stream.input_is_stale(now_ns)
+        if stale:
+            self._clear_published()
         if job is not None:
             self._running = self._worker.submit(self._infer, job, self.output_frame, self.style)
 
-    def _input_is_stale(self) -> bool:
-        """Whether no pose has arrived for stale_timeout_s (0 = never stale)."""
-        if not self.stale_timeout_s or self._last_pose_ns is None:
-            return False
-        silent_s = (self.get_clock().now().nanoseconds - self._last_pose_ns) / 1e9
-        return silent_s >= self.stale_timeout_s
-
     def _clear_published(self) -> None:
-        """Delete the layouts on display, once: the person left or the tracker stopped, and boxes
-        that nothing supports any more mislead.
-        """
+        """Delete the layouts on display, once: nothing supports them any more."""
         if self._published is None:
             return
         frame, stamp = self._published
@@ -272,7 +256,8 @@ class P2RNode(Node):
         self.samples_pub.publish(self.sample_slots.clear(frame, stamp))
         self._published = None
         self.stats['stale_clears'] += 1
-        self.get_logger().info(f'no poses for {self.stale_timeout_s:g} s: deleted the published layouts')
+        self.get_logger().info(f'no poses for {self.stream.settings.stale_timeout_s:g} s: deleted the '
+                               f'published layouts')
 
     def _infer(self, job: Job, output_frame: str, style: MarkerStyle) -> None:
         began = time.monotonic()
@@ -318,8 +303,6 @@ class P2RNode(Node):
             return SetParametersResult(successful=False, reason=str(error))
         if 'output_frame' in changes:
             self.output_frame = changes['output_frame']
-        if 'stale_timeout_s' in changes:
-            self.stale_timeout_s = changes['stale_timeout_s']
         if 'inference_rate_hz' in changes:
             self.timer.cancel()
             self.destroy_timer(self.timer)

@@ -38,6 +38,7 @@ class OfflineResult:
     predictions: list[tuple[int, Prediction]] = field(default_factory=list)
     counters: dict[str, int] = field(default_factory=dict)
     last_window: Trajectory | None = None  # the window of the last prediction
+    stale_clears: int = 0  # layouts deleted because the input went silent (the node's count)
 
     @property
     def last(self) -> Prediction | None:
@@ -63,6 +64,11 @@ def _done(prediction: Prediction) -> Future:
     future: Future = Future()
     future.set_result(prediction)
     return future
+
+
+def _tick_at_or_after(time_ns: int, period_ns: int) -> int:
+    """The first whole multiple of the timer period at or after a time, as rcl timers fire."""
+    return -(-time_ns // period_ns) * period_ns
 
 
 def _frames(messages: Iterator[BagMessage], topic: str, values: Mapping[str, object],
@@ -117,12 +123,15 @@ def process_bag(bag: str | Path, topic: str, predictor: Predictor, values: Mappi
                                 initargs=(predictor.meta['checkpoint'], str(predictor.device)))
             if workers > 1 else None)
 
+    shown: list[tuple[str, int]] = []  # frame and stamp of the layouts on display, as the node's
+
     def publish(at_ns: int, job: Job, prediction: Prediction) -> None:
         result.predictions.append((at_ns, prediction))
         result.last_window = job.window
+        frame = output_frame or job.window.frame_id
+        stamp = int(job.window.timestamps_ns[-1])
+        shown[:] = [(frame, stamp)]
         if writer is not None:
-            frame = output_frame or job.window.frame_id
-            stamp = int(job.window.timestamps_ns[-1])
             writer.write('/' + LAYOUT_TOPIC, ml_slots.update(
                 layout_markers(prediction.ml, frame, stamp, style), frame, stamp), at_ns)
             if job.with_samples:
@@ -144,8 +153,27 @@ def process_bag(bag: str | Path, topic: str, predictor: Predictor, values: Mappi
                 writer.write_raw(*item)
             pending.popleft()
 
+    def clear_shown(at_ns: int) -> None:
+        """The node's stale clear: DELETE what is on display once the input went silent."""
+        (frame, stamp), = shown
+        shown.clear()
+        result.stale_clears += 1
+        if writer is not None:
+            writer.write('/' + LAYOUT_TOPIC, ml_slots.clear(frame, stamp), at_ns)
+            writer.write('/' + SAMPLES_TOPIC, sample_slots.clear(frame, stamp), at_ns)
+
+    def stale_tick() -> int | None:
+        """The first tick at which the input counts as stale, if layouts are on display."""
+        timeout_ns = round(stream.settings.stale_timeout_s * 1e9)
+        if not shown or not timeout_ns or stream.last_arrival_ns is None:
+            return None
+        return _tick_at_or_after(stream.last_arrival_ns + timeout_ns, period_ns)
+
     def tick(at_ns: int) -> None:
-        job = stream.take_job(want_samples=True)
+        job = stream.take_job(want_samples=True, now_ns=at_ns)
+        if stream.input_is_stale(at_ns) and shown:
+            flush(0)  # every layout before the clear is written first
+            clear_shown(at_ns)
         if job is not None:
             future = pool.submit(_run_in_worker, job) if pool else _done(stream.run(job))
             pending.append(('tick', at_ns, job, future))
@@ -158,16 +186,19 @@ def process_bag(bag: str | Path, topic: str, predictor: Predictor, values: Mappi
                    disable=not progress, total=None)
         for message, frame in bar:
             if next_tick is None:
-                next_tick = -(-message.log_time_ns // period_ns) * period_ns  # the first at or after it
+                next_tick = _tick_at_or_after(message.log_time_ns, period_ns)
             while message.log_time_ns > next_tick:
                 tick(next_tick)
                 next_tick += period_ns
                 if stream.window.frames_since_mark == 0 and message.log_time_ns > next_tick:
-                    # Nothing new until this message: the ticks in between would all be skipped.
-                    next_tick = -(-message.log_time_ns // period_ns) * period_ns
+                    # Nothing new until this message: the ticks in between would all be skipped,
+                    # but for the one at which a silent input's layouts are deleted.
+                    resume = _tick_at_or_after(message.log_time_ns, period_ns)
+                    stale = stale_tick()
+                    next_tick = resume if stale is None else min(resume, max(stale, next_tick))
             if frame is not None:
                 try:
-                    stream.add(*frame)
+                    stream.add(*frame, arrival_ns=message.log_time_ns)
                 except RejectedFrameError:
                     pass  # counted by the stream, as the node counts it
             pending.append(('raw', message.topic, message.msgtype, message.raw, message.log_time_ns))
@@ -185,5 +216,6 @@ def process_bag(bag: str | Path, topic: str, predictor: Predictor, values: Mappi
     finally:
         if pool is not None:
             pool.shutdown(cancel_futures=True)
-    result.counters = {**stream.counters(), 'inferences': len(result.predictions)}
+    result.counters = {**stream.counters(), 'inferences': len(result.predictions),
+                       'stale_clears': result.stale_clears}
     return result

@@ -18,7 +18,7 @@ from p2r_ros.predictor import Predictor
 from p2r_ros.skeleton import Layout as SkeletonLayout
 from p2r_ros.skeleton import get_layout, layout_from_names, to_canonical, to_ros_frame
 from p2r_ros.trajectory import MAX_ABS_COORDINATE_M, Trajectory
-from p2r_ros.window import PoseWindow, PushResult
+from p2r_ros.window import Admission, PoseWindow, PushResult
 
 
 class RejectedFrameError(ValueError):
@@ -70,6 +70,7 @@ class StreamSettings:
     num_samples: int = 10          # sampled layouts per inference (when someone wants them)
     sample_seed: int = 0
     score_threshold: float = 0.5   # objectness of published boxes
+    stale_timeout_s: float = 10.0  # no pose for this long: the input is stale (0 = never)
 
     def __post_init__(self) -> None:
         if not np.isfinite(self.min_window_s) or self.min_window_s < 0:
@@ -80,6 +81,8 @@ class StreamSettings:
             raise ValueError(f'num_samples must be in [0, 100], got {self.num_samples}')
         if not 0.0 <= self.score_threshold <= 1.0:
             raise ValueError(f'score_threshold must be in [0, 1], got {self.score_threshold}')
+        if not np.isfinite(self.stale_timeout_s) or self.stale_timeout_s < 0:
+            raise ValueError(f'stale_timeout_s must be >= 0, got {self.stale_timeout_s}')
 
 
 @dataclass(frozen=True)
@@ -103,6 +106,7 @@ class LayoutStream:
         self.rejected: Counter[str] = Counter()
         self.skipped: Counter[str] = Counter()
         self.received = 0
+        self.last_arrival_ns: int | None = None  # the caller's clock when the last frame was stored
 
     def counters(self) -> dict[str, int]:
         """Messages received, window admissions and resets, rejections and skipped ticks by reason."""
@@ -119,19 +123,45 @@ class LayoutStream:
         self.received += 1
         self.rejected[reason] += 1
 
-    def add(self, stamp_ns: int, frame_id: str, points: np.ndarray) -> PushResult:
-        """Offer one source frame; a RejectedFrameError (counted) says why it cannot be used."""
+    def add(self, stamp_ns: int, frame_id: str, points: np.ndarray,
+            arrival_ns: int | None = None) -> PushResult:
+        """Offer one source frame that arrived at `arrival_ns` on the caller's clock (None: not
+        known, e.g. sim time before its first /clock); a RejectedFrameError (counted) says why it
+        cannot be used.
+        """
         try:
             joints, mask = self.source.convert(points)
         except RejectedFrameError as rejection:
             self.reject(rejection.reason)
             raise
         self.received += 1
-        return self.window.push(stamp_ns, joints, mask, frame_id)
+        result = self.window.push(stamp_ns, joints, mask, frame_id)
+        if result.admission is Admission.ACCEPTED:
+            self.last_arrival_ns = arrival_ns
+        return result
 
-    def take_job(self, want_samples: bool) -> Job | None:
-        """The newest window as a job when one is due; None (counted by reason) otherwise."""
+    def clear(self) -> None:
+        """Forget the window and the last arrival (the caller's clock jumped back)."""
+        self.window.clear()
+        self.last_arrival_ns = None
+
+    def input_is_stale(self, now_ns: int | None) -> bool:
+        """Whether no frame has been stored for stale_timeout_s up to `now_ns`: the person left or
+        the tracker stopped, and layouts from what the window still holds would mislead.
+        """
+        timeout_s = self.settings.stale_timeout_s
+        if not timeout_s or now_ns is None or self.last_arrival_ns is None:
+            return False
+        return now_ns - self.last_arrival_ns >= timeout_s * 1e9
+
+    def take_job(self, want_samples: bool, now_ns: int | None = None) -> Job | None:
+        """The newest window as a job when one is due at `now_ns`; None (counted by reason)
+        otherwise.
+        """
         settings = self.settings
+        if self.input_is_stale(now_ns):
+            self.skipped['stale_input'] += 1
+            return None
         if len(self.window) < 2 or self.window.span_s < settings.min_window_s:
             self.skipped['short_window'] += 1
             return None

@@ -12,7 +12,7 @@ import pytest
 from conftest import spin_until
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from visualization_msgs.msg import MarkerArray
+from visualization_msgs.msg import Marker, MarkerArray
 
 from p2r_ros.bag import bag_topics, read_messages
 from p2r_ros.cli import main
@@ -228,3 +228,32 @@ def test_worker_processes_give_the_single_process_output(tmp_path, recording, sh
         [(m.topic, m.log_time_ns, m.decode()) for m in read_messages(tmp_path / '2.mcap')]
     with pytest.raises(ValueError, match='workers'):
         process_bag(recording, POSES_TOPIC, shipped_predictor, values(), workers=0)
+
+
+def test_a_silent_input_deletes_the_layouts_once_as_the_node_does(tmp_path, sample_30hz,
+                                                                   shipped_predictor):
+    from p2r_ros.bag import BagWriter
+    from p2r_ros.recording import pose_array
+
+    # 15 s of poses, 15 s of silence (a tracker that lost the person), 15 s of poses again.
+    path, start = tmp_path / 'pause.mcap', 1_700_000_000_000_000_000
+    frames = [k for k in range(30 * 45) if not 30 * 15 <= k < 30 * 30]
+    with BagWriter(path) as bag:
+        for k in frames:
+            stamp = start + k * 33_333_333
+            bag.write(POSES_TOPIC, pose_array(sample_30hz.joints[k], stamp, 'world'), stamp)
+    result = process_bag(path, POSES_TOPIC, shipped_predictor,
+                         values(stale_timeout_s=5.0, score_threshold=0.0), out_bag=tmp_path / 'out.mcap',
+                         progress=False)
+    assert result.counters['stale_clears'] == 1 and result.counters['skipped_stale_input'] >= 1
+    layouts = [(m.log_time_ns, m.decode())
+               for m in read_messages(tmp_path / 'out.mcap', ['/' + LAYOUT_TOPIC])]
+    cleared = [t for t, msg in layouts if msg.markers
+               and all(m.action == Marker.DELETE for m in msg.markers)]
+    last_pose_s = (frames[30 * 15 - 1] * 33_333_333) / 1e9
+    # The first tick (2 Hz) at least stale_timeout_s after the last pose, and nothing from the old
+    # window until the poses come back.
+    assert [round((t - start) / 1e9, 1) for t in cleared] == [np.ceil((last_pose_s + 5.0) * 2) / 2]
+    between = [t for t, msg in layouts if cleared[0] < t < start + 30 * 10**9]
+    assert between == []
+    assert any(t > start + 30 * 10**9 for t, _ in layouts)  # layouts again once poses return
