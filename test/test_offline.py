@@ -79,7 +79,7 @@ def test_replayed_bag_gives_the_live_node_the_offline_layouts(ros_context, execu
         Parameter('use_sim_time', value=True), Parameter('input_reliability', value='reliable'),
         Parameter('input_depth', value=2000), *[Parameter(k, value=v) for k, v in SETTINGS.items()]])
     executor.add_node(node)
-    replayer = Replayer(str(recording), [POSES_TOPIC], rate=3.0, context=ros_context)
+    replayer = Replayer(str(recording), [POSES_TOPIC], rate=2.0, context=ros_context)
     probe = replayer  # the replayer node also records the layouts
     got: list[MarkerArray] = []
     probe.create_subscription(MarkerArray, LAYOUT_TOPIC, got.append,
