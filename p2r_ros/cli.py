@@ -119,7 +119,7 @@ def _set_threads(values: dict) -> None:
     """Torch threads as the node's `threads` parameter says (default 1), not one per core: a
     window's operators are too small to share, and with any other load on the machine torch's
     spinning thread pool stalls on the busy core (`p2r demo` took 58 s at 2 threads beside a
-    training run, 17 s at 1; docs/BENCHMARKS.md).
+    training run, 16 s at 1; docs/BENCHMARKS.md).
     """
     import torch
 
