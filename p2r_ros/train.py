@@ -148,6 +148,12 @@ def train(data: str | Path, preset: str, out: str | Path, split_level: str = 's1
     # A shorter or longer run than the preset's keeps the shape of its schedule.
     scale = epochs / train_config.epochs
     milestones = sorted({round(m * scale) for m in train_config.milestones} - {0}) or [epochs]
+    if resume:
+        # The saved rate may already include the decay at start_epoch, which the scheduler's first
+        # step applies again: start from the rate of the epoch before, in closed form.
+        decays = sum(m <= start_epoch - 1 for m in milestones)
+        for group in optimizer.param_groups:
+            group['lr'] = group['initial_lr'] * train_config.gamma ** decays
     # A resumed optimiser carries its groups' initial_lr, which last_epoch > -1 needs.
     scheduler = torch.optim.lr_scheduler.MultiStepLR(optimizer, milestones, train_config.gamma,
                                                      last_epoch=start_epoch - 1)
@@ -182,12 +188,13 @@ def train(data: str | Path, preset: str, out: str | Path, split_level: str = 's1
             for term in sums:
                 sums[term] += float(losses[term].detach())
             bar.set_postfix(loss=f'{sums["total"] / step:.3f}')
+        lr = optimizer.param_groups[0]['lr']  # the rate this epoch trained at
         scheduler.step()
         if rank != 0:
             continue
         ml, _, _ = detect(model, val_examples, decode_config, progress=progress)
         val = score(ml, val_truth)
-        entry = {'epoch': epoch, 'lr': optimizer.param_groups[0]['lr'],
+        entry = {'epoch': epoch, 'lr': lr,
                  'seconds': time.perf_counter() - began,
                  'train_sequences_per_s': len(loader) * train_config.batch_size * world
                  / (time.perf_counter() - began),

@@ -41,6 +41,8 @@ def test_train_writes_checkpoints_and_resumes(tiny_data, tmp_path):
                  '--max-train', '8', '--max-val', '4', '--resume', '--quiet']) == 0
     history = json.loads((run / 'history.json').read_text())
     assert [h['epoch'] for h in history] == [0, 1]
+    # The two-epoch schedule decays after epoch 0; each entry names the rate it trained at.
+    assert [h['lr'] for h in history] == pytest.approx([1e-3, 1e-4])
     best = Predictor.load(run / 'best')
     assert best.meta['epoch'] in (0, 1)
 
