@@ -37,9 +37,7 @@ TICKS = os.sysconf('SC_CLK_TCK')
 
 
 def process_sample(pid: int) -> tuple[float, float]:
-    """(CPU seconds so far, RSS MiB) of a process and its children (the inference worker), from
-    /proc.
-    """
+    """(CPU seconds so far, RSS MiB) of a process and any children it started, from /proc."""
     cpu = rss = 0.0
     for each in [pid, *map(int, Path(f'/proc/{pid}/task/{pid}/children').read_text().split())]:
         fields = Path(f'/proc/{each}/stat').read_text().rsplit(')', 1)[1].split()
