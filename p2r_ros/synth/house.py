@@ -11,7 +11,7 @@ import shapely
 from shapely.geometry import Polygon
 from shapely.geometry.polygon import orient
 
-from p2r_ros.geometry import wrap_angle
+from p2r_ros.geometry import wrap_angle, yaw_rotation
 from p2r_ros.synth.scene import FurnitureItem, Room
 
 WALL_THICKNESS = 0.15  # m, between two joined rooms
@@ -19,14 +19,9 @@ _OVERLAP = 0.01  # m, the doorway reaches this far into both floors, so that the
 _MIN_GAP = 0.5 * WALL_THICKNESS  # m, two joined rooms' floors stay this far apart but at the doorway
 
 
-def _rotation(angle: float) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
-    return np.array([[c, -s], [s, c]])
-
-
 def _moved(room: Room, angle: float, shift: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple]:
     """The outline, doors and items of `room` turned by `angle` about the origin, then shifted."""
-    turn = _rotation(angle)
+    turn = yaw_rotation(angle)
     outline = room.outline @ turn.T + shift
     doors = room.doors @ turn.T + shift
     items = []
@@ -46,7 +41,7 @@ def _joined(a: Room, b: Room, door_a: int, door_b: int, house_id: str) -> Room |
     outward = np.array([along[1], -along[0]])  # a's outline is counter-clockwise: inside is left
     # b's door runs the other way along the shared wall, its centre opposite a's door centre.
     angle = np.arctan2(-along[1], -along[0]) - np.arctan2(*(q1 - q0)[::-1])
-    shift = (p0 + p1) / 2 + WALL_THICKNESS * outward - _rotation(angle) @ ((q0 + q1) / 2)
+    shift = (p0 + p1) / 2 + WALL_THICKNESS * outward - yaw_rotation(angle) @ ((q0 + q1) / 2)
     outline_b, doors_b, items_b = _moved(b, angle, shift)
     floor_a, floor_b = Polygon(a.outline), Polygon(outline_b)
     if floor_a.distance(floor_b) < _MIN_GAP:
