@@ -164,10 +164,10 @@ def process_bag(bag: str | Path, topic: str, predictor: Predictor, values: Mappi
 
     def stale_tick() -> int | None:
         """The first tick at which the input counts as stale, if layouts are on display."""
-        timeout_ns = round(stream.settings.stale_timeout_s * 1e9)
-        if not shown or not timeout_ns or stream.last_arrival_ns is None:
+        stale_from = stream.stale_from_ns()
+        if not shown or stale_from is None:
             return None
-        return _tick_at_or_after(stream.last_arrival_ns + timeout_ns, period_ns)
+        return _tick_at_or_after(stale_from, period_ns)
 
     def tick(at_ns: int) -> None:
         job = stream.take_job(want_samples=True, now_ns=at_ns)

@@ -145,14 +145,20 @@ class LayoutStream:
         self.window.clear()
         self.last_arrival_ns = None
 
-    def input_is_stale(self, now_ns: int | None) -> bool:
-        """Whether no frame has been stored for stale_timeout_s up to `now_ns`: the person left or
-        the tracker stopped, and layouts from what the window still holds would mislead.
+    def stale_from_ns(self) -> int | None:
+        """When the input turns stale on the caller's clock, stale_timeout_s after the last stored
+        frame (None: never, or no arrival known): the person left or the tracker stopped, and
+        layouts from what the window still holds would mislead.
         """
-        timeout_s = self.settings.stale_timeout_s
-        if not timeout_s or now_ns is None or self.last_arrival_ns is None:
-            return False
-        return now_ns - self.last_arrival_ns >= timeout_s * 1e9
+        timeout_ns = round(self.settings.stale_timeout_s * 1e9)
+        if not timeout_ns or self.last_arrival_ns is None:
+            return None
+        return self.last_arrival_ns + timeout_ns
+
+    def input_is_stale(self, now_ns: int | None) -> bool:
+        """Whether the input is stale at `now_ns` (see stale_from_ns)."""
+        stale_from = self.stale_from_ns()
+        return stale_from is not None and now_ns is not None and now_ns >= stale_from
 
     def take_job(self, want_samples: bool, now_ns: int | None = None) -> Job | None:
         """The newest window as a job when one is due at `now_ns`; None (counted by reason)
