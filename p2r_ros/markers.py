@@ -8,22 +8,26 @@ update: clearing and redrawing every cycle flickers in RViz, and leaving lifetim
 leaves stale boxes behind whenever fewer come back. The markers carry enough (pose, scale, text) to
 be parsed back into a Layout, so tests and bag consumers read our output without a side channel.
 
-Only message classes are used; nothing here needs rclpy.init or a node.
+Markers are built as light MarkerRecords and serialised straight to CDR bytes (p2r_ros.cdr), which
+rclpy publishes and bags record as they are: making rclpy Marker objects for a tick's hundred
+markers cost 40 times as much. `marker_array` gives message objects where code wants them. Nothing
+here needs rclpy.init or a node.
 """
 
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from builtin_interfaces.msg import Duration, Time
-from geometry_msgs.msg import Point
-from std_msgs.msg import ColorRGBA, Header
+from builtin_interfaces.msg import Time
+from rclpy.serialization import deserialize_message
 from visualization_msgs.msg import Marker, MarkerArray
 
+from p2r_ros.cdr import MarkerRecord, encode_marker_array
 from p2r_ros.classes import CLASS_COLORS, class_index
 from p2r_ros.geometry import box_corners, check_boxes, wrap_angle
 from p2r_ros.layout import Box, Layout
 
+MARKER_ARRAY_TYPE = 'visualization_msgs/msg/MarkerArray'  # the rosbag2 name of the type we write
 ML_BOX_NS = 'p2r/ml/box'
 ML_EDGES_NS = 'p2r/ml/edges'
 ML_LABEL_NS = 'p2r/ml/label'
@@ -74,14 +78,19 @@ class MarkerStyle:
             raise ValueError(f'lifetime_s must be >= 0, got {self.lifetime_s!r}')
 
 
-def stamp_to_msg(stamp_ns: int) -> Time:
-    """builtin_interfaces/Time of a stamp in integer nanoseconds, exact to the nanosecond."""
+def _stamp_parts(stamp_ns: int) -> tuple[int, int]:
     if isinstance(stamp_ns, bool) or not isinstance(stamp_ns, int | np.integer):
         raise ValueError(f'stamp_ns must be an integer number of nanoseconds, got {stamp_ns!r}')
     sec, nanosec = divmod(int(stamp_ns), _NS_PER_S)
     if not 0 <= sec <= _MAX_SEC:
         raise ValueError(f'stamp_ns {stamp_ns} is outside what builtin_interfaces/Time holds '
                          f'(0 to {_MAX_SEC} s)')
+    return sec, nanosec
+
+
+def stamp_to_msg(stamp_ns: int) -> Time:
+    """builtin_interfaces/Time of a stamp in integer nanoseconds, exact to the nanosecond."""
+    sec, nanosec = _stamp_parts(stamp_ns)
     return Time(sec=sec, nanosec=nanosec)
 
 
@@ -98,10 +107,22 @@ def stamp_from_msg(stamp: Time) -> int:
     return int(sec) * _NS_PER_S + int(nanosec)
 
 
-def _header(frame_id: str, stamp_ns: int) -> Header:
+def serialize_markers(records: Sequence[MarkerRecord], frame_id: str, stamp_ns: int) -> bytes:
+    """The MarkerArray of the records as CDR bytes, every marker in frame_id at stamp_ns: what
+    `Publisher.publish` and `BagWriter.write_raw` take (see p2r_ros.cdr).
+    """
     if not isinstance(frame_id, str) or not frame_id:
         raise ValueError(f'frame_id must be a non-empty string, got {frame_id!r}')
-    return Header(frame_id=frame_id, stamp=stamp_to_msg(stamp_ns))
+    sec, nanosec = _stamp_parts(stamp_ns)
+    for record in records:
+        if not isinstance(record, MarkerRecord):
+            raise ValueError(f'markers must be MarkerRecords, got {type(record).__name__}')
+    return encode_marker_array(list(records), sec, nanosec, frame_id)
+
+
+def marker_array(records: Sequence[MarkerRecord], frame_id: str, stamp_ns: int) -> MarkerArray:
+    """The records as an rclpy MarkerArray, for code that wants message objects."""
+    return deserialize_message(serialize_markers(records, frame_id, stamp_ns), MarkerArray)
 
 
 def _check_style(style: MarkerStyle) -> MarkerStyle:
@@ -110,43 +131,26 @@ def _check_style(style: MarkerStyle) -> MarkerStyle:
     return style
 
 
-def _lifetime(style: MarkerStyle) -> Duration:
-    sec, nanosec = divmod(round(style.lifetime_s * _NS_PER_S), _NS_PER_S)
-    return Duration(sec=sec, nanosec=nanosec)
+def _color(rgb: tuple[float, float, float], alpha: float) -> tuple[float, float, float, float]:
+    """RGBA; the wire format rounds it to float32."""
+    return (*rgb, alpha)
 
 
-def _color(rgb: tuple[float, float, float], alpha: float) -> ColorRGBA:
-    """ColorRGBA holds float32: rounding here makes a message equal to its deserialised copy."""
-    r, g, b, a = np.array([*rgb, alpha], dtype=np.float32).tolist()
-    return ColorRGBA(r=r, g=g, b=b, a=a)
-
-
-def _points(array: np.ndarray) -> list[Point]:
-    return [Point(x=x, y=y, z=z) for x, y, z in np.asarray(array, dtype=np.float64).tolist()]
-
-
-def _marker(header: Header, ns: str, slot: int, kind: int, color: ColorRGBA, lifetime: Duration) -> Marker:
-    return Marker(header=Header(frame_id=header.frame_id, stamp=Time(sec=header.stamp.sec,
-                                                                     nanosec=header.stamp.nanosec)),
-                  ns=ns, id=slot, type=kind, action=Marker.ADD, color=color, lifetime=lifetime)
-
-
-def _line_list(header: Header, ns: str, slot: int, segments: np.ndarray, color: ColorRGBA,
-               style: MarkerStyle) -> Marker:
+def _line_list(ns: str, slot: int, segments: np.ndarray, color: tuple, style: MarkerStyle) -> MarkerRecord:
     """A LINE_LIST of (P, 3) points, consecutive pairs being segments, in world coordinates."""
-    marker = _marker(header, ns, slot, Marker.LINE_LIST, color, _lifetime(style))
-    marker.scale.x = float(style.line_width)
-    marker.points = _points(segments)
-    return marker
+    return MarkerRecord(ns, slot, Marker.LINE_LIST, scale=(float(style.line_width), 0.0, 0.0), color=color,
+                        lifetime_ns=_lifetime_ns(style), points=np.asarray(segments, dtype=np.float64))
 
 
-def _text(header: Header, ns: str, slot: int, text: str, position: np.ndarray, color: ColorRGBA,
-          style: MarkerStyle) -> Marker:
-    marker = _marker(header, ns, slot, Marker.TEXT_VIEW_FACING, color, _lifetime(style))
-    marker.pose.position = Point(x=float(position[0]), y=float(position[1]), z=float(position[2]))
-    marker.scale.z = float(style.text_height)
-    marker.text = text
-    return marker
+def _text(ns: str, slot: int, text: str, position: np.ndarray, color: tuple,
+          style: MarkerStyle) -> MarkerRecord:
+    return MarkerRecord(ns, slot, Marker.TEXT_VIEW_FACING, position=tuple(float(v) for v in position),
+                        scale=(0.0, 0.0, float(style.text_height)), color=color,
+                        lifetime_ns=_lifetime_ns(style), text=text)
+
+
+def _lifetime_ns(style: MarkerStyle) -> int:
+    return round(style.lifetime_s * _NS_PER_S)
 
 
 def _label_position(row: np.ndarray, style: MarkerStyle) -> np.ndarray:
@@ -167,14 +171,11 @@ def _edge_segments(rows: np.ndarray) -> np.ndarray:
     return box_corners(rows)[:, _EDGES.ravel()]
 
 
-def _cube(header: Header, ns: str, slot: int, row: np.ndarray, color: ColorRGBA,
-          lifetime: Duration) -> Marker:
-    cube = _marker(header, ns, slot, Marker.CUBE, color, lifetime)
-    cube.pose.position = Point(x=float(row[0]), y=float(row[1]), z=float(row[2]))
-    cube.pose.orientation.z = float(np.sin(row[6] / 2.0))
-    cube.pose.orientation.w = float(np.cos(row[6] / 2.0))
-    cube.scale.x, cube.scale.y, cube.scale.z = (float(v) for v in row[3:6])
-    return cube
+def _cube(ns: str, slot: int, row: np.ndarray, color: tuple, style: MarkerStyle) -> MarkerRecord:
+    x, y, z, length, width, height, yaw = (float(v) for v in row)
+    return MarkerRecord(ns, slot, Marker.CUBE, position=(x, y, z),
+                        orientation=(0.0, 0.0, float(np.sin(yaw / 2.0)), float(np.cos(yaw / 2.0))),
+                        scale=(length, width, height), color=color, lifetime_ns=_lifetime_ns(style))
 
 
 def _cube_row(cube: Marker) -> np.ndarray:
@@ -182,29 +183,25 @@ def _cube_row(cube: Marker) -> np.ndarray:
     return np.array([p.x, p.y, p.z, s.x, s.y, s.z, _yaw_of(cube)], dtype=float)
 
 
-def layout_markers(layout: Layout, frame_id: str, stamp_ns: int, style: MarkerStyle) -> list[Marker]:
-    """CUBE, LINE_LIST and TEXT markers per box slot (ARCHITECTURE §4.4), in frame_id at stamp_ns."""
-    header = _header(frame_id, stamp_ns)
+def layout_markers(layout: Layout, style: MarkerStyle) -> list[MarkerRecord]:
+    """CUBE, LINE_LIST and TEXT markers per box slot (ARCHITECTURE §4.4)."""
     _check_style(style)
     rows = _layout_rows(layout, 'layout')
     if not len(rows):
         return []
     edges = _edge_segments(rows)
-    lifetime = _lifetime(style)
     markers = []
     for slot, (box, row) in enumerate(zip(layout.boxes, rows, strict=True)):
         rgb = CLASS_COLORS[box.label]
-        markers.append(_cube(header, ML_BOX_NS, slot, row, _color(rgb, style.box_alpha), lifetime))
-        markers.append(_line_list(header, ML_EDGES_NS, slot, edges[slot], _color(rgb, 1.0), style))
-        markers.append(_text(header, ML_LABEL_NS, slot, f'{box.label} {box.score:.2f}',
+        markers.append(_cube(ML_BOX_NS, slot, row, _color(rgb, style.box_alpha), style))
+        markers.append(_line_list(ML_EDGES_NS, slot, edges[slot], _color(rgb, 1.0), style))
+        markers.append(_text(ML_LABEL_NS, slot, f'{box.label} {box.score:.2f}',
                              _label_position(row, style), _color(rgb, 1.0), style))
     return markers
 
 
-def sample_markers(samples: Sequence[Layout], frame_id: str, stamp_ns: int,
-                   style: MarkerStyle) -> list[Marker]:
+def sample_markers(samples: Sequence[Layout], style: MarkerStyle) -> list[MarkerRecord]:
     """One faint LINE_LIST wireframe per box of sampled layout k, in namespace p2r/sample/<k>."""
-    header = _header(frame_id, stamp_ns)
     _check_style(style)
     if isinstance(samples, Layout):
         raise ValueError('samples must be a sequence of Layouts, got a single Layout')
@@ -216,7 +213,7 @@ def sample_markers(samples: Sequence[Layout], frame_id: str, stamp_ns: int,
         edges = _edge_segments(rows)
         for slot, box in enumerate(sample.boxes):
             color = _color(CLASS_COLORS[box.label], style.sample_alpha)
-            markers.append(_line_list(header, f'{SAMPLE_NS_PREFIX}{k}', slot, edges[slot], color, style))
+            markers.append(_line_list(f'{SAMPLE_NS_PREFIX}{k}', slot, edges[slot], color, style))
     return markers
 
 
@@ -241,10 +238,8 @@ def _dashed_edges(rows: np.ndarray, dash_length: float) -> list[np.ndarray]:
     return np.split(points, np.cumsum(per_box)[:-1])
 
 
-def ground_truth_markers(boxes: np.ndarray, labels: Sequence[str], frame_id: str, stamp_ns: int,
-                         style: MarkerStyle) -> list[Marker]:
+def ground_truth_markers(boxes: np.ndarray, labels: Sequence[str], style: MarkerStyle) -> list[MarkerRecord]:
     """Dashed wireframes and TEXT labels of reference boxes, told apart from predictions at a glance."""
-    header = _header(frame_id, stamp_ns)
     _check_style(style)
     rows = check_boxes(boxes) if len(boxes) else np.zeros((0, 7))
     if isinstance(labels, str) or len(labels) != len(rows):
@@ -258,18 +253,10 @@ def ground_truth_markers(boxes: np.ndarray, labels: Sequence[str], frame_id: str
                                                     strict=True)):
         rgb = CLASS_COLORS.get(label, UNKNOWN_CLASS_COLOR)
         color = _color(rgb, 1.0)
-        markers.append(_line_list(header, GROUND_TRUTH_NS, slot, dashes, color, style))
-        markers.append(_cube(header, GROUND_TRUTH_BOX_NS, slot, row, _color(rgb, _GROUND_TRUTH_BOX_ALPHA),
-                             _lifetime(style)))
-        markers.append(_text(header, GROUND_TRUTH_LABEL_NS, slot, label, _label_position(row, style),
-                             color, style))
+        markers.append(_line_list(GROUND_TRUTH_NS, slot, dashes, color, style))
+        markers.append(_cube(GROUND_TRUTH_BOX_NS, slot, row, _color(rgb, _GROUND_TRUTH_BOX_ALPHA), style))
+        markers.append(_text(GROUND_TRUTH_LABEL_NS, slot, label, _label_position(row, style), color, style))
     return markers
-
-
-def _delete(header: Header, ns: str, slot: int) -> Marker:
-    marker = _marker(header, ns, slot, Marker.CUBE, ColorRGBA(), Duration())
-    marker.action = Marker.DELETE
-    return marker
 
 
 class MarkerSlots:
@@ -278,13 +265,12 @@ class MarkerSlots:
     def __init__(self) -> None:
         self._published: set[tuple[str, int]] = set()
 
-    def update(self, markers: list[Marker], frame_id: str, stamp_ns: int) -> MarkerArray:
-        """The markers, then a DELETE (in frame_id at stamp_ns) for each slot gone since last time."""
-        header = _header(frame_id, stamp_ns)
+    def update(self, markers: Sequence[MarkerRecord]) -> list[MarkerRecord]:
+        """The markers, then a DELETE for each slot gone since last time."""
         current = []
         for marker in markers:
-            if not isinstance(marker, Marker):
-                raise ValueError(f'markers must be visualization_msgs/Marker, got {type(marker).__name__}')
+            if not isinstance(marker, MarkerRecord):
+                raise ValueError(f'markers must be MarkerRecords, got {type(marker).__name__}')
             if marker.action == Marker.ADD:
                 current.append((marker.ns, marker.id))
         if len(set(current)) != len(current):
@@ -292,14 +278,17 @@ class MarkerSlots:
             raise ValueError(f'markers repeat (ns, id) slots: {twice}')
         vanished = sorted(self._published.difference(current))
         self._published = set(current)
-        return MarkerArray(markers=list(markers) + [_delete(header, ns, slot) for ns, slot in vanished])
+        return list(markers) + [_delete(ns, slot) for ns, slot in vanished]
 
-    def clear(self, frame_id: str, stamp_ns: int) -> MarkerArray:
+    def clear(self) -> list[MarkerRecord]:
         """DELETE every slot published so far, and forget them."""
-        header = _header(frame_id, stamp_ns)
-        deletes = [_delete(header, ns, slot) for ns, slot in sorted(self._published)]
+        deletes = [_delete(ns, slot) for ns, slot in sorted(self._published)]
         self._published = set()
-        return MarkerArray(markers=deletes)
+        return deletes
+
+
+def _delete(ns: str, slot: int) -> MarkerRecord:
+    return MarkerRecord(ns, slot, Marker.CUBE, action=Marker.DELETE)
 
 
 def _yaw_of(marker: Marker) -> float:

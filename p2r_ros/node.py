@@ -40,7 +40,14 @@ try:  # a real ROS install has tf2; the PyPI wheels do not (ros-integration.md Â
 except ImportError:
     tf2_ros = None
 from p2r_ros.layout import Prediction
-from p2r_ros.markers import MarkerSlots, MarkerStyle, layout_markers, sample_markers, stamp_from_msg
+from p2r_ros.markers import (
+    MarkerSlots,
+    MarkerStyle,
+    layout_markers,
+    sample_markers,
+    serialize_markers,
+    stamp_from_msg,
+)
 from p2r_ros.params import (
     DIAGNOSTICS_TOPIC,
     K4A_TOPIC,
@@ -252,8 +259,8 @@ class P2RNode(Node):
         if self._published is None:
             return
         frame, stamp = self._published
-        self.layout_pub.publish(self.ml_slots.clear(frame, stamp))
-        self.samples_pub.publish(self.sample_slots.clear(frame, stamp))
+        self.layout_pub.publish(serialize_markers(self.ml_slots.clear(), frame, stamp))
+        self.samples_pub.publish(serialize_markers(self.sample_slots.clear(), frame, stamp))
         self._published = None
         self.stats['stale_clears'] += 1
         self.get_logger().info(f'no poses for {self.stream.settings.stale_timeout_s:g} s: deleted the '
@@ -272,11 +279,12 @@ class P2RNode(Node):
         self.last_prediction = prediction
         frame = output_frame or job.window.frame_id
         stamp = int(job.window.timestamps_ns[-1])
-        self.layout_pub.publish(self.ml_slots.update(layout_markers(prediction.ml, frame, stamp, style),
-                                                     frame, stamp))
+        # Serialised here, so that publishing is one copy into DDS (p2r_ros.cdr).
+        self.layout_pub.publish(serialize_markers(self.ml_slots.update(layout_markers(prediction.ml, style)),
+                                                  frame, stamp))
         if job.with_samples:
-            self.samples_pub.publish(self.sample_slots.update(
-                sample_markers(prediction.samples, frame, stamp, style), frame, stamp))
+            self.samples_pub.publish(serialize_markers(
+                self.sample_slots.update(sample_markers(prediction.samples, style)), frame, stamp))
         self.stats['published_layouts'] += 1
         self._published = (frame, stamp)
 

@@ -18,17 +18,24 @@ import torch
 from tqdm import tqdm
 
 from p2r_ros.bag import BagMessage, BagWriter, read_messages, require_topic
+from p2r_ros.cdr import MarkerRecord
 from p2r_ros.k4a import K4ABodySelector
 from p2r_ros.layout import Prediction
-from p2r_ros.markers import MarkerSlots, layout_markers, sample_markers, stamp_from_msg
+from p2r_ros.markers import (
+    MARKER_ARRAY_TYPE,
+    MarkerSlots,
+    layout_markers,
+    sample_markers,
+    serialize_markers,
+    stamp_from_msg,
+)
 from p2r_ros.params import LAYOUT_TOPIC, SAMPLES_TOPIC, make_settings, make_source, make_style, make_window
 from p2r_ros.predictor import Predictor
 from p2r_ros.recording import parse_pose_array
 from p2r_ros.stream import Job, LayoutStream, RejectedFrameError, run_job
 from p2r_ros.trajectory import Trajectory
 
-INPUT_TYPES = {'pose_array': 'geometry_msgs/msg/PoseArray',
-               'k4a_marker_array': 'visualization_msgs/msg/MarkerArray'}
+INPUT_TYPES = {'pose_array': 'geometry_msgs/msg/PoseArray', 'k4a_marker_array': MARKER_ARRAY_TYPE}
 
 
 @dataclass
@@ -125,6 +132,9 @@ def process_bag(bag: str | Path, topic: str, predictor: Predictor, values: Mappi
 
     shown: list[tuple[str, int]] = []  # frame and stamp of the layouts on display, as the node's
 
+    def write_markers(topic: str, markers: list[MarkerRecord], frame: str, stamp: int, at_ns: int) -> None:
+        writer.write_raw('/' + topic, MARKER_ARRAY_TYPE, serialize_markers(markers, frame, stamp), at_ns)
+
     def publish(at_ns: int, job: Job, prediction: Prediction) -> None:
         result.predictions.append((at_ns, prediction))
         result.last_window = job.window
@@ -132,11 +142,11 @@ def process_bag(bag: str | Path, topic: str, predictor: Predictor, values: Mappi
         stamp = int(job.window.timestamps_ns[-1])
         shown[:] = [(frame, stamp)]
         if writer is not None:
-            writer.write('/' + LAYOUT_TOPIC, ml_slots.update(
-                layout_markers(prediction.ml, frame, stamp, style), frame, stamp), at_ns)
+            write_markers(LAYOUT_TOPIC, ml_slots.update(layout_markers(prediction.ml, style)), frame,
+                          stamp, at_ns)
             if job.with_samples:
-                writer.write('/' + SAMPLES_TOPIC, sample_slots.update(
-                    sample_markers(prediction.samples, frame, stamp, style), frame, stamp), at_ns)
+                write_markers(SAMPLES_TOPIC, sample_slots.update(sample_markers(prediction.samples, style)),
+                              frame, stamp, at_ns)
 
     def flush(wait_for: int) -> None:
         """Write from the front while its inference is done; wait while more than `wait_for` ticks
@@ -159,8 +169,8 @@ def process_bag(bag: str | Path, topic: str, predictor: Predictor, values: Mappi
         shown.clear()
         result.stale_clears += 1
         if writer is not None:
-            writer.write('/' + LAYOUT_TOPIC, ml_slots.clear(frame, stamp), at_ns)
-            writer.write('/' + SAMPLES_TOPIC, sample_slots.clear(frame, stamp), at_ns)
+            write_markers(LAYOUT_TOPIC, ml_slots.clear(), frame, stamp, at_ns)
+            write_markers(SAMPLES_TOPIC, sample_slots.clear(), frame, stamp, at_ns)
 
     def stale_tick() -> int | None:
         """The first tick at which the input counts as stale, if layouts are on display."""

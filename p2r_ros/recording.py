@@ -11,10 +11,16 @@ from pathlib import Path
 import numpy as np
 from geometry_msgs.msg import Pose, PoseArray
 from std_msgs.msg import Header
-from visualization_msgs.msg import MarkerArray
 
 from p2r_ros.bag import BagWriter, bag_topics, read_messages
-from p2r_ros.markers import MarkerStyle, ground_truth_from_markers, ground_truth_markers, stamp_to_msg
+from p2r_ros.markers import (
+    MARKER_ARRAY_TYPE,
+    MarkerStyle,
+    ground_truth_from_markers,
+    ground_truth_markers,
+    serialize_markers,
+    stamp_to_msg,
+)
 from p2r_ros.params import POSES_TOPIC as NODE_POSES_TOPIC
 from p2r_ros.trajectory import Trajectory
 
@@ -129,7 +135,8 @@ def write_recording(out: str | Path, traj: Trajectory, rate_hz: float, storage: 
     markers = None
     if ground_truth is not None:
         boxes, labels = ground_truth
-        markers = ground_truth_markers(boxes, labels, frames.frame_id, int(stamps[0]), MarkerStyle())
+        markers = ground_truth_markers(boxes, labels, MarkerStyle())
+        serialize_markers(markers, frames.frame_id, int(stamps[0]))  # a bad frame fails before writing
     messages = 0
     with bag:
         for joints, stamp in zip(frames.joints, stamps.tolist(), strict=True):
@@ -137,9 +144,8 @@ def write_recording(out: str | Path, traj: Trajectory, rate_hz: float, storage: 
         messages += len(frames)
         if markers is not None:
             for stamp in range(int(stamps[0]), int(stamps[-1]) + 1, GROUND_TRUTH_PERIOD_NS):
-                for marker in markers:
-                    marker.header.stamp = stamp_to_msg(stamp)
-                bag.write(GROUND_TRUTH_TOPIC, MarkerArray(markers=markers), stamp)
+                bag.write_raw(GROUND_TRUTH_TOPIC, MARKER_ARRAY_TYPE,
+                              serialize_markers(markers, frames.frame_id, stamp), stamp)
                 messages += 1
     return {'messages': messages, 'duration_s': frames.duration_s, 'bytes': _bag_bytes(Path(out))}
 

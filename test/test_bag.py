@@ -9,7 +9,7 @@ import pytest
 import yaml
 from geometry_msgs.msg import Pose, PoseArray
 from std_msgs.msg import String
-from visualization_msgs.msg import Marker, MarkerArray
+from visualization_msgs.msg import Marker
 
 from p2r_ros.bag import (
     STORAGES,
@@ -23,7 +23,7 @@ from p2r_ros.bag import (
 )
 from p2r_ros.cli import main
 from p2r_ros.data import open_dataset
-from p2r_ros.markers import MarkerStyle, ground_truth_markers
+from p2r_ros.markers import MarkerStyle, ground_truth_markers, marker_array
 from p2r_ros.recording import (
     GROUND_TRUTH_TOPIC,
     POSES_TOPIC,
@@ -59,8 +59,8 @@ def _write_mixed(path: Path, storage: str, frames: int = 6) -> list[tuple[str, i
         written.append((POSES_TOPIC, stamp, pose_array(_joints(k), stamp, 'world')))
     for k in range(3):
         stamp = START_NS + k * 250_000_000
-        markers = ground_truth_markers(BOXES, LABELS, 'world', stamp, MarkerStyle())
-        written.append((GROUND_TRUTH_TOPIC, stamp, MarkerArray(markers=markers)))
+        written.append((GROUND_TRUTH_TOPIC, stamp,
+                        marker_array(ground_truth_markers(BOXES, LABELS, MarkerStyle()), 'world', stamp)))
     with BagWriter(path, storage=storage) as bag:
         for topic, stamp, message in written:  # all poses first: the reader must interleave them
             bag.write(topic, message, stamp)

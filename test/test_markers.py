@@ -22,7 +22,9 @@ from p2r_ros.markers import (
     ground_truth_markers,
     layout_from_markers,
     layout_markers,
+    marker_array,
     sample_markers,
+    serialize_markers,
     stamp_from_msg,
     stamp_to_msg,
 )
@@ -60,11 +62,11 @@ def hand_corners(box):
 def test_round_trip_layout_markers_layout():
     rng = np.random.default_rng(3)
     layout = random_layout(rng, 12)
-    markers = layout_markers(layout, 'map', STAMP, STYLE)
+    markers = layout_markers(layout, STYLE)
     assert len(markers) == 36
     for ns in (ML_BOX_NS, ML_EDGES_NS, ML_LABEL_NS):
         assert [m.id for m in by_ns(markers, ns)] == list(range(12))
-    wire = deserialize_message(serialize_message(MarkerArray(markers=markers)), MarkerArray)
+    wire = deserialize_message(serialize_markers(markers, 'map', STAMP), MarkerArray)
     for cube in by_ns(wire.markers, ML_BOX_NS):
         q = cube.pose.orientation
         assert q.x == q.y == 0.0 and np.hypot(q.z, q.w) == pytest.approx(1.0, abs=1e-12)
@@ -80,7 +82,7 @@ def test_round_trip_layout_markers_layout():
 
 def test_round_trip_through_rosbags_deserialisation():
     layout = random_layout(np.random.default_rng(4), 3, 'odom', 42)
-    raw = serialize_message(MarkerArray(markers=layout_markers(layout, 'odom', 42, STYLE)))
+    raw = serialize_markers(layout_markers(layout, STYLE), 'odom', 42)
     typestore = get_typestore(Stores.ROS2_JAZZY)
     message = typestore.deserialize_cdr(bytes(raw), 'visualization_msgs/msg/MarkerArray')
     parsed = layout_from_markers(message)
@@ -92,7 +94,7 @@ def test_round_trip_through_rosbags_deserialisation():
 def test_yaw_at_the_wrap_point_round_trips():
     for yaw in (np.pi, -np.pi + 1e-7, 0.0, np.pi / 2):
         layout = Layout.from_arrays(np.array([[0, 0, 0.5, 1, 2, 1, yaw]]), [0], [0.5])
-        parsed = layout_from_markers(MarkerArray(markers=layout_markers(layout, 'map', 0, STYLE)))
+        parsed = layout_from_markers(marker_array(layout_markers(layout, STYLE), 'map', 0))
         assert abs(np.angle(np.exp(1j * (parsed.boxes[0].yaw - yaw)))) < 1e-9
 
 
@@ -100,7 +102,7 @@ def test_cube_text_and_style_fields():
     layout = Layout.from_arrays(np.array([[1.0, -2.0, 0.4, 0.6, 0.5, 0.8, np.pi / 3]]),
                                 [CLASS_INDEX['chair']], [0.834])
     style = MarkerStyle(box_alpha=0.35, line_width=0.03, text_height=0.2, lifetime_s=0.25)
-    cube, edges, text = layout_markers(layout, 'map', STAMP, style)
+    cube, edges, text = marker_array(layout_markers(layout, style), 'map', STAMP).markers
     assert (cube.type, edges.type, text.type) == (Marker.CUBE, Marker.LINE_LIST, Marker.TEXT_VIEW_FACING)
     assert all(m.action == Marker.ADD and m.header.frame_id == 'map' for m in (cube, edges, text))
     q = cube.pose.orientation
@@ -120,7 +122,7 @@ def test_cube_text_and_style_fields():
 def test_edges_are_the_twelve_box_edges():
     for box in ([0.0, 0.0, 0.5, 2.0, 1.0, 0.7, 0.0], [3.0, -1.0, 0.9, 1.2, 0.4, 1.8, 0.6]):
         layout = Layout.from_arrays(np.array([box]), [0], [0.9])
-        edges = by_ns(layout_markers(layout, 'map', 0, STYLE), ML_EDGES_NS)[0]
+        edges = by_ns(marker_array(layout_markers(layout, STYLE), 'map', 0).markers, ML_EDGES_NS)[0]
         points = xyz(edges.points)
         assert points.shape == (24, 3)
         corners = hand_corners(box)
@@ -143,7 +145,7 @@ def test_edges_are_the_twelve_box_edges():
 def test_sample_markers_namespaces_and_colours():
     rng = np.random.default_rng(5)
     samples = [random_layout(rng, 2), Layout(), random_layout(rng, 3)]
-    markers = sample_markers(samples, 'map', STAMP, MarkerStyle(sample_alpha=0.15))
+    markers = marker_array(sample_markers(samples, MarkerStyle(sample_alpha=0.15)), 'map', STAMP).markers
     assert [(m.ns, m.id) for m in markers] == [('p2r/sample/0', 0), ('p2r/sample/0', 1),
                                                ('p2r/sample/2', 0), ('p2r/sample/2', 1), ('p2r/sample/2', 2)]
     for marker, box in zip(markers, samples[0].boxes + samples[2].boxes, strict=True):
@@ -158,7 +160,7 @@ def test_sample_markers_namespaces_and_colours():
 def test_ground_truth_dashes_lie_on_the_edges_and_cover_about_half():
     box = np.array([1.0, 2.0, 0.5, 1.0, 0.6, 1.0, 0.4])
     style = MarkerStyle(dash_length=0.1)
-    wire, cube, label = ground_truth_markers(box[None], ['desk'], 'map', 0, style)
+    wire, cube, label = marker_array(ground_truth_markers(box[None], ['desk'], style), 'map', 0).markers
     assert (wire.ns, wire.id, wire.type) == (GROUND_TRUTH_NS, 0, Marker.LINE_LIST)
     assert (cube.ns, cube.id, cube.type) == (GROUND_TRUTH_NS + '/box', 0, Marker.CUBE)
     assert (label.ns, label.id, label.type, label.text) == (GROUND_TRUTH_NS + '/label', 0,
@@ -192,18 +194,19 @@ def test_ground_truth_dashes_lie_on_the_edges_and_cover_about_half():
 
 
 def test_ground_truth_unknown_label_is_grey_and_empty_input_is_empty():
-    markers = ground_truth_markers(np.array([[0, 0, 0.5, 1, 1, 1, 0]]), ['window'], 'map', 0, STYLE)
+    markers = marker_array(ground_truth_markers(np.array([[0, 0, 0.5, 1, 1, 1, 0]]), ['window'], STYLE),
+                           'map', 0).markers
     assert (markers[0].color.r, markers[0].color.g, markers[0].color.b) == pytest.approx(UNKNOWN_CLASS_COLOR)
-    assert ground_truth_markers(np.zeros((0, 7)), [], 'map', 0, STYLE) == []
-    assert layout_markers(Layout(), 'map', 0, STYLE) == []
+    assert ground_truth_markers(np.zeros((0, 7)), [], STYLE) == []
+    assert layout_markers(Layout(), STYLE) == []
 
 
 def test_slots_three_boxes_then_one_deletes_ids_1_and_2_in_each_ml_namespace():
     rng = np.random.default_rng(6)
     slots = MarkerSlots()
-    three = slots.update(layout_markers(random_layout(rng, 3), 'map', 10, STYLE), 'map', 10)
+    three = marker_array(slots.update(layout_markers(random_layout(rng, 3), STYLE)), 'map', 10)
     assert len(three.markers) == 9 and all(m.action == Marker.ADD for m in three.markers)
-    one = slots.update(layout_markers(random_layout(rng, 1), 'map', 20, STYLE), 'map', 20)
+    one = marker_array(slots.update(layout_markers(random_layout(rng, 1), STYLE)), 'map', 20)
     adds = [m for m in one.markers if m.action == Marker.ADD]
     deletes = [m for m in one.markers if m.action == Marker.DELETE]
     assert len(adds) == 3 and len(one.markers) == 3 + 6
@@ -211,8 +214,8 @@ def test_slots_three_boxes_then_one_deletes_ids_1_and_2_in_each_ml_namespace():
     assert sorted((m.ns, m.id) for m in deletes) == sorted(
         (ns, i) for ns in (ML_BOX_NS, ML_EDGES_NS, ML_LABEL_NS) for i in (1, 2))
     assert all(m.header.frame_id == 'map' and m.header.stamp == Time(sec=0, nanosec=20) for m in deletes)
-    again = slots.update(layout_markers(random_layout(rng, 1), 'map', 30, STYLE), 'map', 30)
-    assert len(again.markers) == 3  # nothing vanished this time
+    again = slots.update(layout_markers(random_layout(rng, 1), STYLE))
+    assert len(again) == 3  # nothing vanished this time
     # The parsed layout of an update with deletions is the current one only.
     assert len(layout_from_markers(one)) == 1
 
@@ -221,36 +224,37 @@ def test_slots_samples_from_three_hypotheses_to_two():
     rng = np.random.default_rng(8)
     slots = MarkerSlots()
     before = [random_layout(rng, 2), random_layout(rng, 3), random_layout(rng, 4)]
-    slots.update(sample_markers(before, 'map', 1, STYLE), 'map', 1)
+    slots.update(sample_markers(before, STYLE))
     after = [random_layout(rng, 2), random_layout(rng, 1)]
-    message = slots.update(sample_markers(after, 'map', 2, STYLE), 'map', 2)
-    deletes = sorted((m.ns, m.id) for m in message.markers if m.action == Marker.DELETE)
+    markers = slots.update(sample_markers(after, STYLE))
+    deletes = sorted((m.ns, m.id) for m in markers if m.action == Marker.DELETE)
     assert deletes == [('p2r/sample/1', 1), ('p2r/sample/1', 2)] + [('p2r/sample/2', i) for i in range(4)]
-    assert len(message.markers) == 3 + 6
+    assert len(markers) == 3 + 6
 
 
 def test_slots_clear_deletes_everything_and_forgets():
     rng = np.random.default_rng(9)
     slots = MarkerSlots()
-    markers = layout_markers(random_layout(rng, 2), 'map', 1, STYLE) + sample_markers(
-        [random_layout(rng, 2)], 'map', 1, STYLE)
-    slots.update(markers, 'map', 1)
-    cleared = slots.clear('map', 5)
+    markers = layout_markers(random_layout(rng, 2), STYLE) + sample_markers([random_layout(rng, 2)], STYLE)
+    slots.update(markers)
+    cleared = marker_array(slots.clear(), 'map', 5)
     assert all(m.action == Marker.DELETE for m in cleared.markers)
     assert sorted((m.ns, m.id) for m in cleared.markers) == sorted(
         [(ns, i) for ns in (ML_BOX_NS, ML_EDGES_NS, ML_LABEL_NS) for i in (0, 1)]
         + [(SAMPLE_NS_PREFIX + '0', 0), (SAMPLE_NS_PREFIX + '0', 1)])
-    assert slots.clear('map', 6).markers == []
-    assert all(m.action == Marker.ADD for m in slots.update(markers, 'map', 7).markers)
+    assert slots.clear() == []
+    assert all(m.action == Marker.ADD for m in slots.update(markers))
     assert layout_from_markers(cleared) == Layout(frame_id='map', stamp_ns=5)
 
 
 def test_slots_reject_repeated_slots_and_foreign_objects():
-    marker = layout_markers(random_layout(np.random.default_rng(1), 1), 'map', 0, STYLE)[0]
+    marker = layout_markers(random_layout(np.random.default_rng(1), 1), STYLE)[0]
     with pytest.raises(ValueError, match='repeat'):
-        MarkerSlots().update([marker, marker], 'map', 0)
-    with pytest.raises(ValueError, match='visualization_msgs/Marker'):
-        MarkerSlots().update(['cube'], 'map', 0)
+        MarkerSlots().update([marker, marker])
+    with pytest.raises(ValueError, match='MarkerRecords'):
+        MarkerSlots().update(['cube'])
+    with pytest.raises(ValueError, match='MarkerRecords'):
+        serialize_markers([Marker()], 'map', 0)
 
 
 @pytest.mark.parametrize('stamp_ns', [0, 1, 999_999_999, 1_000_000_000, STAMP,
@@ -274,13 +278,12 @@ def test_stamp_examples_and_errors():
 
 def test_whole_arrays_serialise_and_deserialise_equal():
     rng = np.random.default_rng(10)
-    markers = (layout_markers(random_layout(rng, 4), 'map', STAMP, STYLE)
-               + sample_markers([random_layout(rng, 3), random_layout(rng, 2)], 'map', STAMP, STYLE)
-               + ground_truth_markers(random_layout(rng, 2).arrays()[0], ['bed', 'window'], 'map', STAMP,
-                                      STYLE))
+    markers = (layout_markers(random_layout(rng, 4), STYLE)
+               + sample_markers([random_layout(rng, 3), random_layout(rng, 2)], STYLE)
+               + ground_truth_markers(random_layout(rng, 2).arrays()[0], ['bed', 'window'], STYLE))
     slots = MarkerSlots()
-    slots.update(markers, 'map', STAMP)
-    message = slots.update(markers[:5], 'map', STAMP)
+    slots.update(markers)
+    message = marker_array(slots.update(markers[:5]), 'map', STAMP)
     assert any(m.action == Marker.DELETE for m in message.markers)
     assert deserialize_message(serialize_message(message), MarkerArray) == message
 
@@ -300,27 +303,27 @@ def test_bad_builder_input_raises():
     layout = random_layout(np.random.default_rng(2), 2)
     boxes = layout.arrays()[0]
     with pytest.raises(ValueError, match='2 boxes need as many labels'):
-        ground_truth_markers(boxes, ['bed'], 'map', 0, STYLE)
+        ground_truth_markers(boxes, ['bed'], STYLE)
     with pytest.raises(ValueError, match='as many labels'):
-        ground_truth_markers(boxes[:1], 'bed', 'map', 0, STYLE)
+        ground_truth_markers(boxes[:1], 'bed', STYLE)
     with pytest.raises(ValueError, match='shape'):
-        ground_truth_markers(boxes[:, :6], ['bed', 'sofa'], 'map', 0, STYLE)
+        ground_truth_markers(boxes[:, :6], ['bed', 'sofa'], STYLE)
     with pytest.raises(ValueError, match='frame_id'):
-        layout_markers(layout, '', 0, STYLE)
+        serialize_markers(layout_markers(layout, STYLE), '', 0)
     with pytest.raises(ValueError, match='stamp_ns'):
-        layout_markers(layout, 'map', -5, STYLE)
+        serialize_markers(layout_markers(layout, STYLE), 'map', -5)
     with pytest.raises(ValueError, match='MarkerStyle'):
-        layout_markers(layout, 'map', 0, {'box_alpha': 0.4})
+        layout_markers(layout, {'box_alpha': 0.4})
     with pytest.raises(ValueError, match='must be a Layout'):
-        layout_markers([layout], 'map', 0, STYLE)
+        layout_markers([layout], STYLE)
     with pytest.raises(ValueError, match='single Layout'):
-        sample_markers(layout, 'map', 0, STYLE)
+        sample_markers(layout, STYLE)
 
 
 def foreign(edit):
-    markers = layout_markers(random_layout(np.random.default_rng(11), 2), 'map', 0, STYLE)
-    edit(markers)
-    return MarkerArray(markers=markers)
+    message = marker_array(layout_markers(random_layout(np.random.default_rng(11), 2), STYLE), 'map', 0)
+    edit(message.markers)
+    return message
 
 
 def set_text(text):
@@ -352,7 +355,7 @@ def retype(markers):
     (foreign(drop_text), 'differ'),
     (foreign(restamp), 'mixes headers'),
     (foreign(retype), 'marker type'),
-    (MarkerArray(markers=sample_markers([random_layout(np.random.default_rng(0), 1)], 'map', 0, STYLE)),
+    (marker_array(sample_markers([random_layout(np.random.default_rng(0), 1)], STYLE), 'map', 0),
      'not a layout array'),
     ('markers', 'expected a MarkerArray'),
 ])
@@ -363,10 +366,8 @@ def test_layout_from_markers_rejects_arrays_that_are_not_ours(message, text):
 
 def test_layout_from_markers_reads_other_namespaces_and_empty_arrays():
     layout = random_layout(np.random.default_rng(12), 2)
-    markers = layout_markers(layout, 'map', 0, STYLE)
-    for marker in markers:
-        marker.ns = marker.ns.replace('p2r/ml', 'robot1/p2r/ml')
-    parsed = layout_from_markers(MarkerArray(markers=markers), 'robot1/p2r/ml/box', 'robot1/p2r/ml/label')
+    markers = [m._replace(ns=m.ns.replace('p2r/ml', 'robot1/p2r/ml')) for m in layout_markers(layout, STYLE)]
+    parsed = layout_from_markers(marker_array(markers, 'map', 0), 'robot1/p2r/ml/box', 'robot1/p2r/ml/label')
     assert [b.label for b in parsed.boxes] == [b.label for b in layout.boxes]
     assert layout_from_markers(MarkerArray()) == Layout()
 
@@ -376,7 +377,7 @@ def test_ground_truth_boxes_and_labels_read_back_exactly():
     boxes = np.column_stack([rng.uniform(-3, 3, (5, 3)), rng.uniform(0.2, 2, (5, 3)),
                              rng.uniform(-np.pi, np.pi, 5)])
     labels = ['chair', 'desk', 'plant', 'sofa', 'lamp']  # 'plant' is clutter, not a class: kept as is
-    markers = ground_truth_markers(boxes, labels, 'map', 7, MarkerStyle())
-    got, got_labels = ground_truth_from_markers(MarkerArray(markers=markers))
+    markers = ground_truth_markers(boxes, labels, MarkerStyle())
+    got, got_labels = ground_truth_from_markers(marker_array(markers, 'map', 7))
     np.testing.assert_allclose(got, boxes, atol=1e-9)
     assert got_labels == labels
