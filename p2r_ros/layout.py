@@ -48,11 +48,11 @@ class Layout:
         rows = check_boxes(boxes) if len(boxes) else np.zeros((0, 7))
         if not len(rows) == len(labels) == len(scores):
             raise ValueError(f'{len(rows)} boxes, {len(labels)} labels and {len(scores)} scores differ')
-        order = sorted(range(len(rows)), key=lambda i: (-float(scores[i]), i))
-        return cls(tuple(Box(label=CLASSES[int(labels[i])], score=float(scores[i]),
-                             center=tuple(float(v) for v in rows[i, :3]),
-                             size=tuple(float(v) for v in rows[i, 3:6]),
-                             yaw=float(wrap_angle(rows[i, 6]))) for i in order),
+        scores = [float(v) for v in scores]
+        order = sorted(range(len(rows)), key=lambda i: (-scores[i], i))
+        values, yaws = rows.tolist(), wrap_angle(rows[:, 6]).tolist()
+        return cls(tuple(Box(label=CLASSES[int(labels[i])], score=scores[i], center=tuple(values[i][:3]),
+                             size=tuple(values[i][3:6]), yaw=yaws[i]) for i in order),
                    frame_id=frame_id, stamp_ns=int(stamp_ns))
 
     def __len__(self) -> int:

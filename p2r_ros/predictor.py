@@ -78,21 +78,24 @@ class Predictor:
                                     torch.from_numpy(mask)[None].to(self.device))
         return enc, offset
 
-    def _layout(self, out: BoxOutputs, enc: Encoding, offset: np.ndarray, traj: Trajectory,
-                threshold: float | None) -> Layout:
-        found = decode_boxes(out, enc.root, self.decode_config, mode='publish',
-                             threshold=threshold)[0]
-        boxes = found.boxes.copy()
-        boxes[:, :3] += offset
-        return Layout.from_arrays(boxes, found.labels, found.scores, traj.frame_id,
-                                  int(traj.timestamps_ns[-1]))
+    def _layouts(self, out: BoxOutputs, enc: Encoding, offset: np.ndarray, traj: Trajectory,
+                 threshold: float | None) -> list[Layout]:
+        """The layout of each batch row of `out`, every row a hypothesis of the one window."""
+        root = enc.root.expand(len(out.labels), -1, -1)
+        layouts = []
+        for found in decode_boxes(out, root, self.decode_config, mode='publish', threshold=threshold):
+            boxes = found.boxes.copy()
+            boxes[:, :3] += offset
+            layouts.append(Layout.from_arrays(boxes, found.labels, found.scores, traj.frame_id,
+                                              int(traj.timestamps_ns[-1])))
+        return layouts
 
     def predict(self, traj: Trajectory, floor: float | None = None,
                 threshold: float | None = None) -> Layout:
         """The maximum-likelihood layout of a trajectory window."""
         enc, offset = self._encode(traj, floor)
         with torch.no_grad():
-            return self._layout(self.model.decode_ml(enc), enc, offset, traj, threshold)
+            return self._layouts(self.model.decode_ml(enc), enc, offset, traj, threshold)[0]
 
     def sample(self, traj: Trajectory, n: int = 10, seed: int = 0, floor: float | None = None,
                threshold: float | None = None) -> list[Layout]:
@@ -105,7 +108,8 @@ class Predictor:
         """The ML layout and n sampled layouts from one encoder pass."""
         enc, offset = self._encode(traj, floor)
         with torch.no_grad():
-            ml = self._layout(self.model.decode_ml(enc), enc, offset, traj, threshold)
-            hypotheses = self.model.decode_samples(enc, n, seed) if n > 0 else []
-            samples = tuple(self._layout(h, enc, offset, traj, threshold) for h in hypotheses)
-        return Prediction(ml=ml, samples=samples)
+            ml = self._layouts(self.model.decode_ml(enc), enc, offset, traj, threshold)[0]
+            # The hypotheses go through decoding as one batch, n rows of the same window.
+            samples = (self._layouts(BoxOutputs.concat(self.model.decode_samples(enc, n, seed)), enc, offset,
+                                     traj, threshold) if n > 0 else [])
+        return Prediction(ml=ml, samples=tuple(samples))

@@ -23,6 +23,7 @@ from p2r_ros.model.loss import check_targets, point_box_distance, vote_targets
 from p2r_ros.model.p2rnet import (
     GraphTemporalBlock,
     MixtureDecoder,
+    _binomial_cdf,
     ball_query,
     furthest_point_sample,
     sample_seeds,
@@ -263,7 +264,8 @@ def test_sampled_hypotheses_have_the_gated_mixture_moments():
     pi = torch.tensor([0.9, 0.2, 0.5])
     n, draws = 40000, 7
     with torch.no_grad():
-        y = dec.sample(pi.expand(1, n, 3), draws, torch.Generator().manual_seed(1))[0]
+        uniforms = torch.rand((1, 1, n, 3 + dec.dims), generator=torch.Generator().manual_seed(1))
+        y = dec.sample(pi.expand(1, n, 3), draws, uniforms)[0, 0]
     mean = pi @ mu
     # One gated term b (mu + sigma eps) has variance pi (1 - pi) mu^2 + pi sigma^2; a hypothesis
     # averages `draws` independent sums of P such terms.
@@ -614,3 +616,26 @@ def test_decode_network_outputs_end_to_end(small):
     assert len(dets) == 2
     for det in dets:
         assert det.boxes.shape[1] == 7 and len(det.scores) == len(det.labels)
+
+
+def test_binomial_cdf_matches_the_formula_and_the_edges():
+    p = torch.tensor([0.0, 0.03, 0.5, 0.77, 1.0])
+    cdf = _binomial_cdf(p, 10)
+    for row, prob in zip(cdf.tolist(), p.tolist(), strict=True):
+        want = np.cumsum([math.comb(10, j) * prob ** j * (1 - prob) ** (10 - j) for j in range(11)])[:10]
+        np.testing.assert_allclose(row, want, atol=1e-12)
+    assert cdf[0].tolist() == [1.0] * 10 and cdf[-1].tolist() == [0.0] * 10
+
+
+def test_sampled_labels_follow_the_class_softmax(small):
+    small.eval()
+    with torch.no_grad():
+        enc = small.encode(synthetic_batch(small.config.num_frames, count=1)[0])
+        n = 300
+        labels = torch.stack([h.labels[0] for h in small.decode_samples(enc, n, 3)])  # (n, S)
+    probs = enc.class_logits[0].softmax(-1)  # (S, C)
+    counts = torch.zeros_like(probs).scatter_add_(1, labels.T, torch.ones_like(labels.T, dtype=probs.dtype))
+    expected = n * probs
+    # Pooled over the proposals, every class's count is within 5 standard deviations.
+    spread = (n * probs * (1 - probs)).sum(0).sqrt()
+    assert ((counts.sum(0) - expected.sum(0)).abs() <= 5 * spread + 1).all()

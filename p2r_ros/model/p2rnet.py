@@ -403,22 +403,51 @@ class MixtureDecoder(nn.Module):
                           device=pi.device, dtype=pi.dtype)
         return pi @ self.mu + torch.einsum('bsp,pd,bspd->bsd', pi, self.log_sigma.exp(), eps)
 
-    def sample(self, pi: torch.Tensor, draws: int, generator: torch.Generator) -> torch.Tensor:
-        """(B, S, D) mean of `draws` gated draws sum_k b_k (mu_k + sigma_k eps_k).
+    @property
+    def dims(self) -> int:
+        """D, the dimensions of the target."""
+        return self.mu.shape[1]
 
-        Summed over the draws, mode k is on c_k times (the sum of its gates) and contributes
-        c_k mu_k plus c_k independent N(0, sigma_k^2) terms, which is sigma_k sqrt(c_k) z_k in
-        distribution: one normal per mode instead of one per draw and mode, and exactly the same
-        distribution of hypotheses. (torch.binomial would give c_k directly, but on a CPU it is
-        slower than the draws x P uniform gates.)
+    def sample(self, pi: torch.Tensor, draws: int, uniforms: torch.Tensor) -> torch.Tensor:
+        """(N, B, S, D) means of `draws` gated draws sum_k b_k (mu_k + sigma_k eps_k), for N
+        hypotheses, from uniforms (N, B, S, P + D) in [0, 1).
+
+        Summed over the draws, mode k is on c_k ~ Binomial(draws, pi_k) times and contributes
+        c_k mu_k plus c_k independent N(0, sigma_k^2) terms; all the modes' noise together is one
+        normal of variance sum_k c_k sigma_k^2 per dimension. That is exactly the distribution of
+        the draws one by one, from P + D numbers instead of draws x P x (1 + D): c_k from the
+        binomial's inverse CDF (computed once for all hypotheses), the noise from the normal
+        quantile function.
         """
-        gates = torch.rand((draws, *pi.shape), generator=generator, device=pi.device,
-                           dtype=pi.dtype) < pi
-        count = gates.sum(dim=0, dtype=pi.dtype)
-        z = torch.randn((*pi.shape, self.mu.shape[1]), generator=generator,
-                        device=pi.device, dtype=pi.dtype)
-        noise = torch.einsum('bsp,pd,bspd->bsd', count.sqrt(), self.log_sigma.exp(), z)
-        return (count @ self.mu + noise) / draws
+        modes = pi.shape[-1]
+        gate, noise = uniforms[..., :modes], uniforms[..., modes:]
+        cdf = _binomial_cdf(pi, draws).to(uniforms.dtype)  # (B, S, P, draws)
+        count = torch.zeros_like(gate)
+        for j in range(draws):
+            count += gate >= cdf[..., j]  # c > j exactly when u >= P(c <= j)
+        spread = (count @ self.log_sigma.exp().square()).sqrt()
+        z = torch.special.ndtri(noise.clamp(min=_SMALLEST_UNIFORM))
+        return (count @ self.mu + spread * z) / draws
+
+
+# torch.rand can return exactly 0, whose normal quantile is -inf; clamping there moves a 1e-8
+# tail and nothing else.
+_SMALLEST_UNIFORM = 1e-8
+
+
+def _binomial_cdf(p: torch.Tensor, trials: int) -> torch.Tensor:
+    """(..., trials) P(c <= j) for j = 0 .. trials - 1 of c ~ Binomial(trials, p), in float64.
+
+    Products of powers, no logarithms or divisions, so p = 0 and p = 1 (a saturated sigmoid) are
+    exact.
+    """
+    p = p.to(torch.float64)[..., None]
+    ones = torch.ones_like(p)
+    p_power = torch.cat([ones, p.expand(*p.shape[:-1], trials).cumprod(-1)], -1)  # p^j, j = 0..n
+    q_power = torch.cat([ones, (1.0 - p).expand(*p.shape[:-1], trials).cumprod(-1)], -1).flip(-1)
+    comb = torch.tensor([math.comb(trials, j) for j in range(trials + 1)], dtype=torch.float64,
+                        device=p.device)
+    return (comb * p_power * q_power).cumsum(-1)[..., :trials]
 
 
 def _initial_centre_modes(modes: int) -> torch.Tensor:
@@ -478,6 +507,11 @@ class BoxOutputs:
     objectness_logits: torch.Tensor  # (B, S, 2)
     class_logits: torch.Tensor  # (B, S, 17)
     labels: torch.Tensor  # (B, S) int64: argmax class, or the sampled one for a hypothesis
+
+    @classmethod
+    def concat(cls, outputs: list['BoxOutputs']) -> 'BoxOutputs':
+        """Outputs stacked along the batch axis (e.g. the hypotheses of one window, to decode at once)."""
+        return cls(**{f.name: torch.cat([getattr(o, f.name) for o in outputs]) for f in fields(cls)})
 
 
 class P2RNet(nn.Module):
@@ -601,8 +635,9 @@ class P2RNet(nn.Module):
         """Draw n layout hypotheses from one encoding: classes from the softmax, boxes from the
         gated mixtures (each the mean of num_draws draws).
 
-        generator: a torch.Generator or an integer seed. Hypotheses are drawn one after another,
-        so the first k of n are the k a call with n = k returns.
+        generator: a torch.Generator or an integer seed. All n are drawn at once from one block of
+        uniform numbers, whose row i belongs to hypothesis i: the first k of n are the k a call
+        with n = k returns.
         """
         if not isinstance(n, int) or isinstance(n, bool) or n < 1:
             raise ValueError(f'n must be a positive integer, got {n!r}')
@@ -611,18 +646,24 @@ class P2RNet(nn.Module):
         if not isinstance(generator, torch.Generator):
             raise ValueError(f'generator must be a torch.Generator or an int seed, got '
                              f'{type(generator).__name__}')
+        decoders = (self.center, self.size, self.heading)
+        scores = (enc.center_scores, enc.size_scores, enc.heading_scores)
+        b, s, p = enc.center_scores.shape
+        widths = [p + d.dims for d in decoders]
+        # One block of uniforms, hypothesis-major: hypothesis i reads row i whatever n is, so the
+        # first k of n hypotheses are the k that n = k gives.
+        uniforms = torch.rand((n, b, s, 1 + sum(widths)), generator=generator, device=enc.root.device,
+                              dtype=enc.center_scores.dtype)
+        cumulative = enc.class_logits.softmax(-1).cumsum(-1)  # (B, S, C)
+        labels = torch.searchsorted(cumulative.expand(n, -1, -1, -1).contiguous(),
+                                    uniforms[..., :1].contiguous(), right=True)[..., 0]
+        labels = labels.clamp(max=cumulative.shape[-1] - 1)  # a rounding shortfall of the last sum
+        parts = uniforms[..., 1:].split(widths, dim=-1)
         draws = self.config.num_draws
-        probs = enc.class_logits.softmax(-1).flatten(0, 1)
-        out = []
         with torch.no_grad():
-            for _ in range(n):
-                labels = torch.multinomial(probs, 1, generator=generator)
-                out.append(self._boxes(
-                    enc, self.center.sample(enc.center_scores, draws, generator),
-                    self.size.sample(enc.size_scores, draws, generator),
-                    self.heading.sample(enc.heading_scores, draws, generator),
-                    labels.view(enc.class_logits.shape[:2])))
-        return out
+            center, size, heading = (decoder.sample(pi, draws, part)
+                                     for decoder, pi, part in zip(decoders, scores, parts, strict=True))
+        return [self._boxes(enc, center[i], size[i], heading[i], labels[i]) for i in range(n)]
 
     def forward(self, joints: torch.Tensor,
                 mask: torch.Tensor | None = None) -> tuple[Encoding, BoxOutputs]:
