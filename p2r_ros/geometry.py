@@ -244,7 +244,7 @@ def nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float,
         raise ValueError('scores contain NaN or infinite values')
     thr = check_iou_threshold(iou_threshold)
     may_overlap = (_oriented_iou_bound(b) if oriented else aabb_iou(b, b)) > thr
-    footprint = bev_corners(b)
+    footprint = bev_corners(b) if oriented else None
     alive = np.ones(len(b), dtype=bool)
     keep = []
     for k in np.argsort(-s, kind='stable'):

@@ -592,6 +592,20 @@ def test_decode_evaluate_emits_per_class_copies():
     np.testing.assert_allclose(det.scores[0], 0.9 * P_TOP, rtol=1e-6)
 
 
+def test_decode_batches_rows_with_their_own_or_a_shared_root():
+    out, root = _hand_outputs()
+    config = DecodeConfig.from_preset('small')
+    far = root + torch.tensor([0.0, 50.0, 0.0])  # no box is near this one
+    pair = BoxOutputs.concat([out, out])
+    own = decode_boxes(pair, torch.cat([root, far]), config)
+    assert [d.slots.tolist() for d in own] == [[0], []]
+    shared = decode_boxes(pair, root.expand(2, -1, -1), config)  # one window's hypotheses
+    for det in shared:
+        single = decode_boxes(out, root, config)[0]
+        assert det.slots.tolist() == single.slots.tolist() == [0]
+        np.testing.assert_array_equal(det.boxes, single.boxes)
+
+
 def test_decode_all_removed_is_empty():
     out, root = _hand_outputs()
     config = DecodeConfig.from_preset('small')

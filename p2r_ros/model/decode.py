@@ -117,21 +117,27 @@ def decode_boxes(out: BoxOutputs, root: torch.Tensor, config: DecodeConfig,
     in_range = ((size >= config.min_size) & (size <= config.max_size)).all(-1)
     plausible = in_range & (p_obj > threshold)
     yaw = wrap_angle(np.arctan2(heading[..., 0], heading[..., 1]))
+    rows, slots = np.nonzero(plausible)
+    candidates = np.concatenate([center[rows, slots], size[rows, slots], yaw[rows, slots, None]], axis=1)
+    # The hypotheses of one window share its root (expanded, stride 0 over the batch): their
+    # candidates then take one far-box test together instead of one per row.
+    shared_root = root.stride(0) == 0
+    near = np.zeros(len(rows), dtype=bool)
+    for i in ([0] if shared_root else range(b)):
+        tested = slice(None) if shared_root else rows == i
+        near[tested] = points_in_boxes(roots[i], candidates[tested], margin=config.root_margin).any(axis=0)
     result = []
     for i in range(b):
-        slots = np.flatnonzero(plausible[i])
-        boxes = np.concatenate([center[i, slots], size[i, slots], yaw[i, slots, None]], axis=1)
-        near = points_in_boxes(roots[i], boxes, margin=config.root_margin).any(axis=0)
-        slots, boxes = slots[near], boxes[near]
-        keep = nms(boxes, p_obj[i, slots], config.nms_iou, oriented=False)
-        slots, boxes = slots[keep], boxes[keep]
+        mine = np.flatnonzero((rows == i) & near)
+        keep = mine[nms(candidates[mine], p_obj[i, slots[mine]], config.nms_iou, oriented=False)]
+        kept_slots, boxes = slots[keep], candidates[keep]
         if mode == 'publish':
-            cls = labels[i, slots]
-            copies = np.arange(len(slots))
+            cls = labels[i, kept_slots]
+            copies = np.arange(len(kept_slots))
         else:
-            cls = np.tile(np.arange(NUM_CLASSES), len(slots))
-            copies = np.repeat(np.arange(len(slots)), NUM_CLASSES)
-        slot = slots[copies]
+            cls = np.tile(np.arange(NUM_CLASSES), len(kept_slots))
+            copies = np.repeat(np.arange(len(kept_slots)), NUM_CLASSES)
+        slot = kept_slots[copies]
         score = p_obj[i, slot] * p_cls[i, slot, cls]
         order = np.argsort(-score, kind='stable')
         result.append(Detections(boxes=boxes[copies][order], labels=cls[order],
