@@ -63,17 +63,25 @@ class _Writer:
         self.raw(struct.pack('<I', len(data) + 1), 4)
         self.buffer += data + b'\x00'
 
-    def empty_sequence(self) -> None:
-        self.raw(_ZERO_U32, 4)
+
+def _constant(*parts: bytes) -> bytes:
+    """Fields after a 4-aligned position whose bytes never change: empty strings and sequences."""
+    writer = _Writer()
+    for part in parts:
+        writer.raw(part, 4)
+    return bytes(writer.buffer)
 
 
-def _header(writer: _Writer, sec: int, nanosec: int, frame_id: str) -> None:
-    writer.raw(_STAMP.pack(sec, nanosec), 4)
-    writer.string(frame_id)
+# colors, texture_resource, texture (header stamp, frame_id, format, data), uv_coordinates; all
+# 4-aligned items, and the field before them (the points) ends 4-aligned.
+_AFTER_POINTS = _constant(_ZERO_U32, _EMPTY_STRING, _STAMP.pack(0, 0), _EMPTY_STRING, _EMPTY_STRING,
+                          _ZERO_U32, _ZERO_U32)
+# mesh_resource, mesh_file (filename, data); mesh_use_embedded_materials follows unaligned.
+_AFTER_TEXT = _constant(_EMPTY_STRING, _EMPTY_STRING, _ZERO_U32) + b'\x00'
 
 
-def _marker(writer: _Writer, record: MarkerRecord, sec: int, nanosec: int, frame_id: str) -> None:
-    _header(writer, sec, nanosec, frame_id)
+def _marker(writer: _Writer, record: MarkerRecord, header: bytes) -> None:
+    writer.raw(header, 4)
     writer.string(record.ns)
     writer.raw(_ID_TYPE_ACTION.pack(record.id, record.type, record.action), 4)
     writer.raw(_POSE_SCALE.pack(*record.position, *record.orientation, *record.scale), 8)
@@ -81,27 +89,23 @@ def _marker(writer: _Writer, record: MarkerRecord, sec: int, nanosec: int, frame
     writer.raw(_COLOR_LIFETIME_LOCKED.pack(*record.color, life_sec, life_nanosec, False), 4)
     points = record.points
     if points is None or not len(points):
-        writer.empty_sequence()
+        writer.raw(_ZERO_U32, 4)
     else:
         writer.raw(struct.pack('<I', len(points)), 4)
         writer.raw(np.ascontiguousarray(points, dtype='<f8').tobytes(), 8)
-    writer.empty_sequence()  # colors
-    writer.string('')  # texture_resource
-    _header(writer, 0, 0, '')  # texture: sensor_msgs/CompressedImage with an empty header,
-    writer.string('')  # format
-    writer.empty_sequence()  # and no data
-    writer.empty_sequence()  # uv_coordinates
+    writer.raw(_AFTER_POINTS, 4)
     writer.string(record.text)
-    writer.string('')  # mesh_resource
-    writer.string('')  # mesh_file.filename
-    writer.empty_sequence()  # mesh_file.data
-    writer.raw(b'\x00', 1)  # mesh_use_embedded_materials
+    writer.raw(_AFTER_TEXT, 4)
 
 
 def encode_marker_array(records: list[MarkerRecord], sec: int, nanosec: int, frame_id: str) -> bytes:
     """The serialised MarkerArray of the records, every marker with header (sec, nanosec, frame_id)."""
+    header = _Writer()  # stamp and frame_id: 4-aligned, the same bytes for every marker
+    header.raw(_STAMP.pack(sec, nanosec), 4)
+    header.string(frame_id)
+    header_bytes = bytes(header.buffer)
     writer = _Writer()
     writer.raw(struct.pack('<I', len(records)), 4)
     for record in records:
-        _marker(writer, record, sec, nanosec, frame_id)
+        _marker(writer, record, header_bytes)
     return _ENCAPSULATION + bytes(writer.buffer)

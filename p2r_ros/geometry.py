@@ -87,10 +87,21 @@ def points_to_box_frames(points: np.ndarray, boxes: np.ndarray) -> np.ndarray:
 
 
 def points_in_boxes(points: np.ndarray, boxes: np.ndarray, margin: float = 0.0) -> np.ndarray:
-    """(P, N) mask: point p lies in box n grown by `margin` on every half-extent."""
-    local = points_to_box_frames(points, boxes)
-    half = check_boxes(boxes)[None, :, SIZE] / 2.0 + margin
-    return (np.abs(local) <= half).all(axis=-1)
+    """(P, N) mask: point p lies in box n grown by `margin` on every half-extent.
+
+    Axis by axis on (P, N) planes rather than through points_to_box_frames' (P, N, 3) stack: the
+    decoder's far-box test runs this on every window's 256 root positions against a few hundred
+    candidate boxes, and the planes are about four times faster.
+    """
+    p = check_points(points)
+    b = check_boxes(boxes)
+    half = b[:, SIZE] / 2.0 + margin
+    dx, dy = p[:, 0, None] - b[None, :, 0], p[:, 1, None] - b[None, :, 1]
+    c, s = np.cos(b[:, YAW]), np.sin(b[:, YAW])
+    inside = np.abs(p[:, 2, None] - b[None, :, 2]) <= half[:, 2]
+    inside &= np.abs(dx * c + dy * s) <= half[:, 0]
+    inside &= np.abs(dy * c - dx * s) <= half[:, 1]
+    return inside
 
 
 def distance_to_boxes(points: np.ndarray, boxes: np.ndarray) -> np.ndarray:

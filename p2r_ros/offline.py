@@ -57,10 +57,13 @@ _worker_predictor: Predictor | None = None  # in a worker process: its own copy 
 
 
 def _start_worker(checkpoint: str, device: str) -> None:
-    """A worker process loads the weights itself (from safetensors) and runs one torch thread."""
+    """A worker process loads the weights itself (from safetensors), runs one torch thread and
+    warms up before its first window, as the node does.
+    """
     global _worker_predictor
     torch.set_num_threads(1)
     _worker_predictor = Predictor.load(checkpoint, device=device)
+    _worker_predictor.warm_up()
 
 
 def _run_in_worker(job: Job) -> Prediction:

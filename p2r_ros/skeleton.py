@@ -10,6 +10,7 @@ that cannot produce every canonical joint from its own joints is rejected when i
 canonical joint whose sources are missing in a frame (NaN) is reported missing in that frame.
 """
 
+import functools
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -113,13 +114,17 @@ class Layout:
             raise ValueError(f'unknown canonical joint {joint!r}; known: {", ".join(JOINT_NAMES)}')
         return self.rules[JOINT_INDEX[joint]]
 
+    @functools.cached_property
     def weight_matrix(self) -> np.ndarray:
-        """(22, J) float64 matrix W with canonical = W @ source, one row per canonical joint."""
+        """(22, J) read-only float64 matrix W with canonical = W @ source, one row per canonical
+        joint; built once per layout, since a stream converts every frame with it.
+        """
         index = {name: j for j, name in enumerate(self.joint_names)}
         w = np.zeros((NUM_JOINTS, self.num_joints))
         for k, rule in enumerate(self.rules):
             for source, weight in zip(rule.sources, rule.weights, strict=True):
                 w[k, index[source]] = weight
+        w.setflags(write=False)
         return w
 
 
@@ -356,7 +361,7 @@ def to_canonical(joints: np.ndarray, layout: str | Layout) -> tuple[np.ndarray, 
     if src.shape[1] != lay.num_joints:
         raise ValueError(
             f'layout {lay.name!r} expects {lay.num_joints} joints per frame, got {src.shape[1]}')
-    weights = lay.weight_matrix()
+    weights = lay.weight_matrix
     missing = ~np.isfinite(src).all(axis=-1)                       # (T, J)
     mask = (missing.astype(np.float64) @ (weights > 0).T) == 0     # (T, 22)
     canonical = np.matmul(weights, np.where(missing[..., None], 0.0, src))

@@ -255,7 +255,7 @@ def test_every_canonical_joint_comes_from_existing_source_joints(name):
         assert set(rule.sources) <= set(layout.joint_names)
         assert sum(rule.weights) == pytest.approx(1.0, abs=1e-12)
         assert min(rule.weights) > 0
-    w = layout.weight_matrix()
+    w = layout.weight_matrix
     assert (np.count_nonzero(w, axis=1) >= 1).all()
     # No zero fill: a body collapsed onto one point maps onto that point, every joint present;
     # and moving the whole source body moves every canonical joint by the same amount.
