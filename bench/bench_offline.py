@@ -5,16 +5,21 @@ shipped model, with and without sampled layouts and an output bag, and prints th
 (recording duration / wall time) of each, at 1 and 2 torch threads, and with worker processes.
 
     .venv/bin/python bench/bench_offline.py [--bag examples/bedroom_30hz.mcap] [--repeats 3]
+    .venv/bin/python bench/bench_offline.py --stages   # where one process's time goes, per tick
 """
 
 import argparse
+import collections
+import functools
 import tempfile
 import time
 from pathlib import Path
 
 import torch
 
+import p2r_ros.offline
 from p2r_ros.bag import read_messages
+from p2r_ros.model import P2RNet
 from p2r_ros.offline import process_bag
 from p2r_ros.params import defaults
 from p2r_ros.predictor import Predictor
@@ -28,16 +33,63 @@ def duration_s(bag: Path) -> float:
     return (times[-1] - times[0]) / 1e9
 
 
+def timed_stages() -> collections.Counter:
+    """Wrap the pipeline's stages in wall-clock timers; returns the Counter they add seconds to.
+
+    The stages are the functions offline processing calls by name, so the wrapping measures the
+    real pipeline (cProfile would inflate its many small Python calls instead).
+    """
+    spent: collections.Counter = collections.Counter()
+    stages = [(Predictor, '_encode', 'encoder (with resampling)'),
+              (Predictor, '_layouts', 'decoding and NMS (ML + samples)'),
+              (P2RNet, 'decode_samples', 'sample draws'),
+              (p2r_ros.offline, 'sample_markers', 'sample markers'),
+              (p2r_ros.offline, 'layout_markers', 'layout markers'),
+              (p2r_ros.offline, 'serialize_markers', 'marker serialisation'),
+              (p2r_ros.offline.BagWriter, 'write_raw', 'bag writing'),
+              (p2r_ros.offline.LayoutStream, 'add', 'pose conversion and window'),
+              (p2r_ros.offline, 'parse_pose_array', 'pose parsing')]
+    for owner, name, label in stages:
+        inner = getattr(owner, name)
+
+        @functools.wraps(inner)
+        def timed(*args, _inner=inner, _label=label, **kwargs):
+            began = time.perf_counter()
+            try:
+                return _inner(*args, **kwargs)
+            finally:
+                spent[_label] += time.perf_counter() - began
+        setattr(owner, name, timed)
+    return spent
+
+
 def main() -> None:
     """Print one line per configuration: the best of --repeats runs."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--bag', type=Path, default=share_path('examples', 'bedroom_30hz.mcap'))
     parser.add_argument('--repeats', type=int, default=3)
     parser.add_argument('--workers', type=int, default=2, help='worker processes of the last run')
+    parser.add_argument('--stages', action='store_true',
+                        help='one run of the full pipeline in one process, timed stage by stage')
     args = parser.parse_args()
     span = duration_s(args.bag)
     predictor = Predictor.load()
     print(f'{args.bag.name}: {span:.1f} s of poses')
+    if args.stages:
+        torch.set_num_threads(1)
+        predictor.warm_up()
+        spent = timed_stages()
+        with tempfile.TemporaryDirectory() as tmp:
+            began = time.perf_counter()
+            result = process_bag(args.bag, POSES_TOPIC, predictor, defaults(), progress=False,
+                                 out_bag=Path(tmp) / 'out.mcap')
+            total = time.perf_counter() - began
+        ticks = len(result.predictions)
+        print(f'{ticks} layouts in {total:.2f} s = {span / total:.1f}x real time; per tick:')
+        for label, seconds in spent.most_common():
+            print(f'  {label:34s} {1000 * seconds / ticks:5.1f} ms')
+        print(f'  {"everything else":34s} {1000 * (total - sum(spent.values())) / ticks:5.1f} ms')
+        return
     configs = [(threads, 1, samples, write) for threads in (1, 2)
                for samples, write in ((0, False), (10, False), (10, True))]
     configs += [(1, args.workers, 10, True)]
