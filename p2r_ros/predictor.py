@@ -14,7 +14,15 @@ import torch
 
 from p2r_ros.checkpoint import load_checkpoint, model_tensors
 from p2r_ros.layout import Layout, Prediction
-from p2r_ros.model import BoxOutputs, DecodeConfig, Encoding, P2RNet, P2RNetConfig, decode_boxes
+from p2r_ros.model import (
+    BoxOutputs,
+    DecodeConfig,
+    Encoding,
+    P2RNet,
+    P2RNetConfig,
+    decode_boxes,
+    fold_batch_norms,
+)
 from p2r_ros.preprocess import model_input
 from p2r_ros.trajectory import Trajectory
 
@@ -26,7 +34,8 @@ class Predictor:
     """A P2R-Net with its decoding settings, ready for inference on one device."""
 
     def __init__(self, model: P2RNet, decode_config: DecodeConfig, meta: dict | None = None) -> None:
-        self.model = model.eval()
+        self.model = model.eval()  # as trained: what checkpoints hold
+        self.network = fold_batch_norms(self.model)  # the same function, faster: what inference runs
         self.decode_config = decode_config
         self.meta = meta or {}
         self.device = next(model.parameters()).device
@@ -74,7 +83,7 @@ class Predictor:
         joints, mask, offset = model_input(traj.joints, traj.mask, traj.times_s, self.num_frames,
                                            floor=floor)
         with torch.no_grad():
-            enc = self.model.encode(torch.from_numpy(joints)[None].to(self.device),
+            enc = self.network.encode(torch.from_numpy(joints)[None].to(self.device),
                                     torch.from_numpy(mask)[None].to(self.device))
         return enc, offset
 
@@ -95,7 +104,7 @@ class Predictor:
         """The maximum-likelihood layout of a trajectory window."""
         enc, offset = self._encode(traj, floor)
         with torch.no_grad():
-            return self._layouts(self.model.decode_ml(enc), enc, offset, traj, threshold)[0]
+            return self._layouts(self.network.decode_ml(enc), enc, offset, traj, threshold)[0]
 
     def sample(self, traj: Trajectory, n: int = 10, seed: int = 0, floor: float | None = None,
                threshold: float | None = None) -> list[Layout]:
@@ -108,8 +117,8 @@ class Predictor:
         """The ML layout and n sampled layouts from one encoder pass."""
         enc, offset = self._encode(traj, floor)
         with torch.no_grad():
-            ml = self._layouts(self.model.decode_ml(enc), enc, offset, traj, threshold)[0]
+            ml = self._layouts(self.network.decode_ml(enc), enc, offset, traj, threshold)[0]
             # The hypotheses go through decoding as one batch, n rows of the same window.
-            samples = (self._layouts(BoxOutputs.concat(self.model.decode_samples(enc, n, seed)), enc, offset,
-                                     traj, threshold) if n > 0 else [])
+            hypotheses = BoxOutputs.concat(self.network.decode_samples(enc, n, seed)) if n > 0 else None
+            samples = self._layouts(hypotheses, enc, offset, traj, threshold) if n > 0 else []
         return Prediction(ml=ml, samples=tuple(samples))

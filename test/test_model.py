@@ -1,5 +1,6 @@
 """P2R-Net: presets, graph, point-set ops, seeds, mixture sampling, targets, losses, decoding."""
 
+import copy
 import dataclasses
 import math
 
@@ -18,6 +19,7 @@ from p2r_ros.model import (
     TrainConfig,
     compute_loss,
     decode_boxes,
+    fold_batch_norms,
 )
 from p2r_ros.model.loss import check_targets, point_box_distance, vote_targets
 from p2r_ros.model.p2rnet import (
@@ -653,3 +655,33 @@ def test_sampled_labels_follow_the_class_softmax(small):
     # Pooled over the proposals, every class's count is within 5 standard deviations.
     spread = (n * probs * (1 - probs)).sum(0).sqrt()
     assert ((counts.sum(0) - expected.sum(0)).abs() <= 5 * spread + 1).all()
+
+
+def test_folded_batch_norms_give_the_same_outputs(small):
+    model = copy.deepcopy(small).eval()
+    generator = torch.Generator().manual_seed(4)
+    with torch.no_grad():  # BatchNorms far from identity, so that a wrong fold shows
+        for module in model.modules():
+            if isinstance(module, torch.nn.BatchNorm1d):
+                c = module.num_features
+                module.running_mean.copy_(torch.randn(c, generator=generator) * 0.5)
+                module.running_var.copy_(torch.rand(c, generator=generator) * 2 + 0.2)
+                module.weight.copy_(torch.randn(c, generator=generator))
+                module.bias.copy_(torch.randn(c, generator=generator) * 0.3)
+    folded = fold_batch_norms(model)
+    assert not any(isinstance(m, torch.nn.BatchNorm1d) for m in folded.modules())
+    assert any(isinstance(m, torch.nn.BatchNorm1d) for m in model.modules())  # the original is kept
+    joints = synthetic_batch(model.config.num_frames, count=2)[0]
+    features = torch.randn(2, 64, model.config.frame_channels, generator=generator)
+    with torch.no_grad():
+        # Module by module on the same inputs: the proposals' furthest point sampling is not
+        # continuous (a rounding-level change can swap two near-tied picks), so whole encodings
+        # are not compared.
+        pairs = [(model._frame_features(joints, None), folded._frame_features(joints, None))]
+        for part in ('vote', 'objectness_class'):
+            pairs.append((getattr(model, part)(features), getattr(folded, part)(features)))
+        for part in ('center', 'size', 'heading'):
+            decoders = getattr(model, part), getattr(folded, part)
+            pairs.append(tuple(decoder.mode_scores(features) for decoder in decoders))
+    for want, got in pairs:
+        torch.testing.assert_close(got, want, rtol=1e-4, atol=1e-4 * float(want.abs().max()))

@@ -58,8 +58,8 @@ def test_samples_reproducible_per_seed_and_different_across_seeds(predictor, dem
 
 def test_samples_share_one_encoder_pass(predictor, demo, monkeypatch):
     calls = []
-    original = predictor.model.encode
-    monkeypatch.setattr(predictor.model, 'encode', lambda *a, **k: calls.append(1) or original(*a, **k))
+    original = predictor.network.encode
+    monkeypatch.setattr(predictor.network, 'encode', lambda *a, **k: calls.append(1) or original(*a, **k))
     prediction = predictor.predict_with_samples(demo, n=10, seed=0)
     assert len(prediction.samples) == 10 and len(calls) == 1
 

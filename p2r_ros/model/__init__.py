@@ -10,9 +10,11 @@ from p2r_ros.model.p2rnet import (
     P2RNetConfig,
     TrainConfig,
     count_parameters,
+    fold_batch_norms,
 )
 
 __all__ = [
     'LOSS_TERMS', 'PRESETS', 'BoxOutputs', 'DecodeConfig', 'Detections', 'Encoding', 'LossConfig',
     'P2RNet', 'P2RNetConfig', 'TrainConfig', 'compute_loss', 'count_parameters', 'decode_boxes',
+    'fold_batch_norms',
 ]

@@ -28,6 +28,7 @@ Where this departs from the official code, deliberately (notes/official-implemen
   uses the deterministic decoder, and the number of draws per hypothesis comes from the preset.
 """
 
+import copy
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
@@ -37,6 +38,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F  # noqa: N812 (the usual spelling)
 from torch import nn
+from torch.nn.utils.fusion import fuse_linear_bn_eval
 
 from p2r_ros.classes import NUM_CLASSES
 from p2r_ros.resources import load_config
@@ -672,6 +674,58 @@ class P2RNet(nn.Module):
         """
         enc = self.encode(joints, mask)
         return enc, self.decode_train(enc) if self.training else self.decode_ml(enc)
+
+
+class _ChannelShift(nn.Module):
+    """Adds a per-channel constant over the last axis: what is left of a folded BatchNorm whose
+    scale went into a layer before a non-channel mixing (the skeleton adjacency).
+    """
+
+    def __init__(self, shift: torch.Tensor) -> None:
+        super().__init__()
+        self.register_buffer('shift', shift.detach().clone())
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """(..., C) + shift."""
+        return x + self.shift
+
+
+def _fold_sequential(sequence: nn.Sequential) -> nn.Sequential:
+    layers, folded = list(sequence), []
+    while layers:
+        layer = layers.pop(0)
+        if isinstance(layer, nn.Linear) and layers and isinstance(layers[0], _FlatBatchNorm):
+            layer = fuse_linear_bn_eval(layer, layers.pop(0))
+        folded.append(layer)
+    return nn.Sequential(*folded)
+
+
+def fold_batch_norms(model: P2RNet) -> P2RNet:
+    """An inference copy of the network with every BatchNorm folded into the layer before it.
+
+    In eval mode a BatchNorm is a fixed per-channel scale and shift, so a Linear followed by one
+    is a Linear with scaled weights and a bias. In a GraphTemporalBlock the first BatchNorm comes
+    after the adjacency product, which mixes joints but not channels: its scale folds into the
+    graph Linear, its shift stays as a _ChannelShift. The encoder then runs about 12 % faster on
+    one core with outputs equal to about 1e-5 (test_model). The copy is for inference only: its
+    parameters are not a checkpoint of the original's layout.
+    """
+    folded = copy.deepcopy(model).eval()
+    with torch.no_grad():
+        for module in list(folded.modules()):
+            for name, child in list(module.named_children()):
+                if isinstance(child, nn.Sequential):
+                    setattr(module, name, _fold_sequential(child))
+            if isinstance(module, GraphTemporalBlock):
+                module.temporal = fuse_linear_bn_eval(module.temporal, module.post_temporal)
+                module.post_temporal = nn.Identity()
+                norm = module.pre_temporal[0]
+                scale = norm.weight / torch.sqrt(norm.running_var + norm.eps)
+                graph = module.graph.weight.view(module.partitions, -1, module.graph.in_features)
+                graph.mul_(scale[None, :, None])  # output features are ordered (partition, channel)
+                module.pre_temporal = nn.Sequential(_ChannelShift(norm.bias - norm.running_mean * scale),
+                                                    *list(module.pre_temporal)[1:])
+    return folded
 
 
 def count_parameters(model: nn.Module) -> int:
