@@ -212,9 +212,11 @@ def aabb_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     A box of zero volume gives 0 here too, even when rotating it makes its hull non-degenerate,
     so that both IoUs agree on what a degenerate box is.
     """
+    same = a is b  # NMS compares a set with itself: one set of hulls
     a = check_boxes(a, 'a')
-    b = check_boxes(b, 'b')
-    ext_a, ext_b = _extents(a), _extents(b)
+    b = a if same else check_boxes(b, 'b')
+    ext_a = _extents(a)
+    ext_b = ext_a if same else _extents(b)
     dx, dy, dz = _hull_overlap(ext_a, ext_b)
     inter = dx * dy * dz
     hull_a = (ext_a[1] - ext_a[0]).prod(axis=0)[:, None]

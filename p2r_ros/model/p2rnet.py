@@ -423,10 +423,10 @@ class MixtureDecoder(nn.Module):
         """
         modes = pi.shape[-1]
         gate, noise = uniforms[..., :modes], uniforms[..., modes:]
-        cdf = _binomial_cdf(pi, draws).to(uniforms.dtype)  # (B, S, P, draws)
-        count = torch.zeros_like(gate)
-        for j in range(draws):
-            count += gate >= cdf[..., j]  # c > j exactly when u >= P(c <= j)
+        cdf = _binomial_cdf(pi, draws).to(uniforms.dtype).expand(len(uniforms), *pi.shape, draws)
+        # c > j exactly when u >= P(c <= j): c counts the CDF values at or below u.
+        count = torch.searchsorted(cdf.contiguous(), gate.unsqueeze(-1).contiguous(), right=True)
+        count = count.squeeze(-1).to(pi.dtype)
         spread = (count @ self.log_sigma.exp().square()).sqrt()
         z = torch.special.ndtri(noise.clamp(min=_SMALLEST_UNIFORM))
         return (count @ self.mu + spread * z) / draws
