@@ -656,13 +656,13 @@ class P2RNet(nn.Module):
         # first k of n hypotheses are the k that n = k gives.
         uniforms = torch.rand((n, b, s, 1 + sum(widths)), generator=generator, device=enc.root.device,
                               dtype=enc.center_scores.dtype)
-        cumulative = enc.class_logits.softmax(-1).cumsum(-1)  # (B, S, C)
-        labels = torch.searchsorted(cumulative.expand(n, -1, -1, -1).contiguous(),
-                                    uniforms[..., :1].contiguous(), right=True)[..., 0]
-        labels = labels.clamp(max=cumulative.shape[-1] - 1)  # a rounding shortfall of the last sum
-        parts = uniforms[..., 1:].split(widths, dim=-1)
-        draws = self.config.num_draws
         with torch.no_grad():
+            cumulative = enc.class_logits.softmax(-1).cumsum(-1)  # (B, S, C)
+            labels = torch.searchsorted(cumulative.expand(n, -1, -1, -1).contiguous(),
+                                        uniforms[..., :1].contiguous(), right=True)[..., 0]
+            labels = labels.clamp(max=cumulative.shape[-1] - 1)  # a rounding shortfall of the last sum
+            parts = uniforms[..., 1:].split(widths, dim=-1)
+            draws = self.config.num_draws
             center, size, heading = (decoder.sample(pi, draws, part)
                                      for decoder, pi, part in zip(decoders, scores, parts, strict=True))
         return [self._boxes(enc, center[i], size[i], heading[i], labels[i]) for i in range(n)]
