@@ -13,6 +13,7 @@ from p2r_ros.geometry import (
     distance_to_boxes,
     nms,
     points_in_boxes,
+    points_to_box_frames,
     wrap_angle,
 )
 
@@ -41,6 +42,24 @@ def test_existing_helpers_keep_their_behaviour():
     assert distance_to_boxes(np.array([0.8, 0.0, 1.4]), cube())[0, 0] == pytest.approx(0.5)
     assert points_in_boxes(np.array([[0.4, 0.4, 0.9], [0.6, 0.0, 0.5]]), cube())[:, 0].tolist() \
         == [True, False]
+
+
+def test_points_in_rotated_grown_boxes_agree_with_their_own_frames():
+    rng = np.random.default_rng(5)
+    points = rng.uniform(-3, 3, (300, 3))
+    boxes = np.column_stack([rng.uniform(-2, 2, (40, 3)), rng.uniform(0.1, 2.5, (40, 3)),
+                             rng.uniform(-4, 4, 40)])
+    for margin in (0.0, 0.5):
+        local = points_to_box_frames(points, boxes)
+        want = (np.abs(local) <= boxes[None, :, 3:6] / 2 + margin).all(axis=-1)
+        got = points_in_boxes(points, boxes, margin=margin)
+        assert got.shape == (300, 40) and got.any() and not got.all()
+        np.testing.assert_array_equal(got, want)
+    # A 2 x 0.2 m box turned 90 degrees covers (0, 0.9) but not (0.9, 0); 0.8 m of margin covers both.
+    turned = np.array([0.0, 0.0, 0.5, 2.0, 0.2, 1.0, math.pi / 2])
+    probe = np.array([[0.0, 0.9, 0.5], [0.9, 0.0, 0.5]])
+    assert points_in_boxes(probe, turned)[:, 0].tolist() == [True, False]
+    assert points_in_boxes(probe, turned, margin=0.8)[:, 0].tolist() == [True, True]
 
 
 @pytest.mark.parametrize('yaw', [0.0, 0.3, -2.0])
