@@ -45,7 +45,6 @@ class OfflineResult:
     predictions: list[tuple[int, Prediction]] = field(default_factory=list)
     counters: dict[str, int] = field(default_factory=dict)
     last_window: Trajectory | None = None  # the window of the last prediction
-    stale_clears: int = 0  # layouts deleted because the input went silent (the node's count)
 
     @property
     def last(self) -> Prediction | None:
@@ -134,6 +133,7 @@ def process_bag(bag: str | Path, topic: str, predictor: Predictor, values: Mappi
             if workers > 1 else None)
 
     shown: list[tuple[str, int]] = []  # frame and stamp of the layouts on display, as the node's
+    stale_clears = 0  # layouts deleted because the input went silent (the node's counter)
 
     def write_markers(topic: str, markers: list[MarkerRecord], frame: str, stamp: int, at_ns: int) -> None:
         writer.write_raw('/' + topic, MARKER_ARRAY_TYPE, serialize_markers(markers, frame, stamp), at_ns)
@@ -168,9 +168,10 @@ def process_bag(bag: str | Path, topic: str, predictor: Predictor, values: Mappi
 
     def clear_shown(at_ns: int) -> None:
         """The node's stale clear: DELETE what is on display once the input went silent."""
+        nonlocal stale_clears
         (frame, stamp), = shown
         shown.clear()
-        result.stale_clears += 1
+        stale_clears += 1
         if writer is not None:
             write_markers(LAYOUT_TOPIC, ml_slots.clear(), frame, stamp, at_ns)
             write_markers(SAMPLES_TOPIC, sample_slots.clear(), frame, stamp, at_ns)
@@ -230,5 +231,5 @@ def process_bag(bag: str | Path, topic: str, predictor: Predictor, values: Mappi
         if pool is not None:
             pool.shutdown(cancel_futures=True)
     result.counters = {**stream.counters(), 'inferences': len(result.predictions),
-                       'stale_clears': result.stale_clears}
+                       'stale_clears': stale_clears}
     return result

@@ -118,7 +118,8 @@ class Predictor:
         enc, offset = self._encode(traj, floor)
         with torch.no_grad():
             ml = self._layouts(self.network.decode_ml(enc), enc, offset, traj, threshold)[0]
-            # The hypotheses go through decoding as one batch, n rows of the same window.
-            hypotheses = BoxOutputs.concat(self.network.decode_samples(enc, n, seed)) if n > 0 else None
-            samples = self._layouts(hypotheses, enc, offset, traj, threshold) if n > 0 else []
+            samples = []
+            if n > 0:  # the hypotheses go through decoding as one batch, n rows of the same window
+                hypotheses = BoxOutputs.concat(self.network.decode_samples(enc, n, seed))
+                samples = self._layouts(hypotheses, enc, offset, traj, threshold)
         return Prediction(ml=ml, samples=tuple(samples))
