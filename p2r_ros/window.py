@@ -7,6 +7,11 @@ frame, says for every frame offered what became of it, and clears itself where b
 contents to the new frame would describe motion that never happened. Storage is a preallocated
 ring, so a push costs the same whatever the window holds.
 
+Thinning keeps one frame per min_spacing_s, but the window always ends at the newest frame
+offered: the latest thinned frame stands in as the last row until the next kept frame replaces it.
+Without that stand-in a layout computed at 240 Hz input with 30 Hz storage would describe, and be
+stamped with, a pose up to 33 ms old.
+
 Time thresholds are compared in whole nanoseconds (the stamps' own resolution), so a spacing that
 is exactly the threshold is decided exactly, not by float rounding.
 """
@@ -28,7 +33,8 @@ class Admission(enum.Enum):
     """What became of one offered frame."""
 
     ACCEPTED = 'accepted'          # stored
-    THINNED = 'thinned'            # closer than min_spacing_s to the previous stored frame
+    THINNED = 'thinned'            # closer than min_spacing_s to the previous kept frame: the
+                                   # window's last row only until a newer frame arrives
     DUPLICATE = 'duplicate'        # same stamp as the newest stored frame
     OUT_OF_ORDER = 'out_of_order'  # older than the newest stored frame, by at most jump_back_s
 
@@ -81,6 +87,7 @@ class PoseWindow:
         self._count = 0
         self._frame_id: str | None = None
         self._since_mark = 0
+        self._stand_in = False  # the newest row is a thinned frame, not a kept one
         self._counters = dict.fromkeys(COUNTER_KEYS, 0)
 
     def __len__(self) -> int:
@@ -93,8 +100,12 @@ class PoseWindow:
 
     @property
     def newest_stamp_ns(self) -> int | None:
-        """Stamp of the newest stored frame; None when empty."""
+        """Stamp of the newest frame in the window (kept or standing in); None when empty."""
         return int(self._stamps[self._slot(self._count - 1)]) if self._count else None
+
+    def _newest_kept_stamp_ns(self) -> int:
+        """Stamp of the newest kept frame: what thinning measures the spacing from."""
+        return int(self._stamps[self._slot(self._count - 2 if self._stand_in else self._count - 1)])
 
     @property
     def span_s(self) -> float:
@@ -119,6 +130,7 @@ class PoseWindow:
         self._count = 0
         self._frame_id = None
         self._since_mark = 0
+        self._stand_in = False
 
     def mark(self) -> None:
         """Note that the caller ran inference on the current contents."""
@@ -128,8 +140,8 @@ class PoseWindow:
         """Offer one frame: joints (22, 3) (NaN where missing), mask (22,) bool, in frame_id.
 
         Order of decisions against the newest stored frame: duplicate or out of order (dropped),
-        time jump or gap (cleared, then stored), another frame_id (cleared, then stored), thinning.
-        An empty window accepts anything.
+        time jump or gap (cleared, then stored), another frame_id (cleared, then stored), thinning
+        (measured from the newest kept frame). An empty window accepts anything.
         """
         points, observed = self._check_frame(stamp_ns, joints, mask, frame_id)
         stamp = int(stamp_ns)
@@ -146,12 +158,13 @@ class PoseWindow:
                 reset = 'gap'
             elif frame_id != self._frame_id:
                 reset = 'frame_change'
-            elif stamp - newest < self._min_spacing_ns:
+            elif stamp - self._newest_kept_stamp_ns() < self._min_spacing_ns:
+                self._store(stamp, points, observed, frame_id, kept=False)
                 return self._count_drop(Admission.THINNED)
         if reset is not None:
             self._counters[f'reset_{reset}'] += 1
             self.clear()
-        self._store(stamp, points, observed, frame_id)
+        self._store(stamp, points, observed, frame_id, kept=True)
         return PushResult(Admission.ACCEPTED, reset)
 
     def trajectory(self) -> Trajectory | None:
@@ -176,9 +189,15 @@ class PoseWindow:
         self._counters[admission.value] += 1
         return PushResult(admission)
 
-    def _store(self, stamp: int, points: np.ndarray, observed: np.ndarray, frame_id: str) -> None:
+    def _store(self, stamp: int, points: np.ndarray, observed: np.ndarray, frame_id: str,
+               kept: bool) -> None:
+        """Write the newest row: over a stand-in if there is one, else appended. A frame that is
+        not kept becomes the stand-in.
+        """
         capacity = len(self._stamps)
-        if self._count == capacity:  # full: the oldest goes to make room
+        if self._stand_in:
+            self._count -= 1
+        elif self._count == capacity:  # full: the oldest goes to make room
             self._head = (self._head + 1) % capacity
             self._count -= 1
         slot = self._slot(self._count)
@@ -187,8 +206,10 @@ class PoseWindow:
         self._stamps[slot] = stamp
         self._count += 1
         self._frame_id = frame_id
-        self._since_mark += 1
-        self._counters['accepted'] += 1
+        self._stand_in = not kept
+        if kept:
+            self._since_mark += 1
+            self._counters['accepted'] += 1
         oldest_kept = stamp - self._duration_ns
         while self._stamps[self._head] < oldest_kept:  # the newest frame always stays
             self._head = (self._head + 1) % capacity

@@ -35,9 +35,11 @@ def test_hand_built_sequence_admissions_and_counters():
         (1_199_999_999, Admission.THINNED),
         (1_300_000_000, Admission.ACCEPTED),
     ]
-    for stamp, expected in sequence:
+    shown = [[], [], [], [1.0, 1.05], [1.0, 1.1], [1.0, 1.1], [1.0, 1.1],
+             [1.0, 1.1, 1.199999999], [1.0, 1.1, 1.3]]
+    for (stamp, expected), contents in zip(sequence, shown, strict=True):
         assert push(window, stamp) == PushResult(expected, None), stamp
-    assert stamps_s(window) == [1.0, 1.1, 1.3]
+        assert stamps_s(window) == contents, stamp
     assert window.newest_stamp_ns == 1_300_000_000 and window.frame_id == 'map'
     assert window.span_s == pytest.approx(0.3, abs=1e-12)
     assert window.counters == {'accepted': 3, 'thinned': 2, 'duplicate': 2, 'out_of_order': 2,
@@ -162,12 +164,38 @@ def test_thinning_jittered_240hz_gives_spacing_at_least_min_and_about_30hz():
     window = PoseWindow(60.0, 10_000, min_spacing_s=1 / 30)
     for stamp in stamps:
         push(window, int(stamp))
-    kept = window.trajectory().timestamps_ns
+    rows = window.trajectory().timestamps_ns
+    assert rows[-1] == stamps[-1]  # the newest frame, standing in when it is not kept
+    kept = rows[:-1] if window.counters['accepted'] < len(rows) else rows
     assert np.diff(kept).min() >= round(S / 30)
-    rate = (len(kept) - 1) / window.span_s
+    rate = (len(kept) - 1) / (kept[-1] - kept[0]) * S
     # Each kept spacing is 1/30 s plus the wait for the next input frame (0 to one 240 Hz period,
     # about half of one on average): expect about 1 / (1/30 + 1/480) = 28.2 Hz, never above 30.
     assert 27.0 < rate <= 30.0
+
+
+def test_thinned_frame_stands_in_as_the_newest_row_until_a_kept_frame_replaces_it():
+    window = PoseWindow(10.0, 3, min_spacing_s=0.1)
+    push(window, 0)
+    push(window, 100_000_000)
+    push(window, 200_000_000)
+    window.mark()
+    assert push(window, 230_000_000).admission is Admission.THINNED
+    # The ring holds 3: the stand-in took the oldest frame's place, like any newest frame.
+    assert stamps_s(window) == [0.1, 0.2, 0.23] and window.newest_stamp_ns == 230_000_000
+    np.testing.assert_array_equal(window.trajectory().joints[-1], pose(0.23).astype(np.float32))
+    assert window.frames_since_mark == 0 and window.counters['accepted'] == 3
+    assert push(window, 260_000_000).admission is Admission.THINNED  # replaces the stand-in
+    assert stamps_s(window) == [0.1, 0.2, 0.26]
+    assert push(window, 260_000_000).admission is Admission.DUPLICATE
+    assert push(window, 250_000_000).admission is Admission.OUT_OF_ORDER  # older than what was shown
+    assert push(window, 300_000_000).admission is Admission.ACCEPTED  # 0.1 s after the kept 0.2
+    assert stamps_s(window) == [0.1, 0.2, 0.3] and window.frames_since_mark == 1
+    assert window.counters == {'accepted': 4, 'thinned': 2, 'duplicate': 1, 'out_of_order': 1,
+                               'reset_frame_change': 0, 'reset_time_jump': 0, 'reset_gap': 0}
+    window.clear()
+    assert push(window, 5 * S).admission is Admission.ACCEPTED and stamps_s(window) == []
+    assert push(window, 5 * S + 1).admission is Admission.THINNED and stamps_s(window) == [5.0, 5.0 + 1e-9]
 
 
 def test_trajectory_is_a_copy_and_push_copies_its_input():
@@ -258,13 +286,15 @@ class ListWindow:
     def __init__(self, duration_ns, max_frames, spacing_ns, gap_ns, back_ns):
         self.duration_ns, self.max_frames = duration_ns, max_frames
         self.spacing_ns, self.gap_ns, self.back_ns = spacing_ns, gap_ns, back_ns
-        self.frames = []  # (stamp, joints, mask)
+        self.frames = []  # (stamp, joints, mask, kept)
         self.frame_id = None
 
     def push(self, stamp, joints, mask, frame_id):
         reset = None
+        admission = Admission.ACCEPTED
         if self.frames:
             newest = self.frames[-1][0]
+            kept_newest = [f[0] for f in self.frames if f[3]][-1]
             if stamp == newest:
                 return PushResult(Admission.DUPLICATE)
             if newest - stamp > self.back_ns:
@@ -275,14 +305,15 @@ class ListWindow:
                 reset = 'gap'
             elif frame_id != self.frame_id:
                 reset = 'frame_change'
-            elif stamp - newest < self.spacing_ns:
-                return PushResult(Admission.THINNED)
+            elif stamp - kept_newest < self.spacing_ns:
+                admission = Admission.THINNED
         if reset:
             self.frames = []
-        self.frames.append((stamp, joints.copy(), mask.copy()))
+        self.frames = [f for f in self.frames if f[3]]  # a stand-in always gives way
+        self.frames.append((stamp, joints.copy(), mask.copy(), admission is Admission.ACCEPTED))
         self.frame_id = frame_id
         self.frames = [f for f in self.frames if f[0] >= stamp - self.duration_ns][-self.max_frames:]
-        return PushResult(Admission.ACCEPTED, reset)
+        return PushResult(admission, reset)
 
 
 def random_stream(rng, count):
