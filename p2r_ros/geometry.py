@@ -128,9 +128,16 @@ def _volumes(boxes: np.ndarray) -> np.ndarray:
 
 
 def _extents(boxes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(3, N) lower and upper corners of each rotated box's axis-aligned hull, axis first."""
-    corners = box_corners(boxes)
-    return corners.min(axis=1).T, corners.max(axis=1).T
+    """(3, N) lower and upper corners of each rotated box's axis-aligned hull, axis first.
+
+    In closed form: a box turned by yaw reaches |cos| l/2 + |sin| w/2 along x and
+    |sin| l/2 + |cos| w/2 along y from its centre, which is where its corners' min and max are.
+    """
+    c, s = np.abs(np.cos(boxes[:, YAW])), np.abs(np.sin(boxes[:, YAW]))
+    half_l, half_w, half_h = boxes[:, 3] / 2.0, boxes[:, 4] / 2.0, boxes[:, 5] / 2.0
+    reach = np.stack([c * half_l + s * half_w, s * half_l + c * half_w, half_h])
+    centre = boxes[:, CENTER].T
+    return centre - reach, centre + reach
 
 
 def _hull_overlap(ext_a: tuple[np.ndarray, np.ndarray],

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from p2r_ros.geometry import (
+    _extents,
     aabb_iou,
     bev_corners,
     box_corners,
@@ -233,3 +234,14 @@ def test_bad_nms_arguments_raise():
         nms(boxes, np.array([0.5, 0.4]), float('nan'))
     with pytest.raises(ValueError, match='iou_threshold must be a number'):
         check_iou_threshold('high')
+
+
+def test_hull_extents_in_closed_form_equal_the_corners_min_and_max():
+    rng = np.random.default_rng(3)
+    boxes = np.concatenate([rng.uniform(-50, 50, (200, 3)), rng.uniform(0.0, 4.0, (200, 3)),
+                            rng.uniform(-np.pi, np.pi, (200, 1))], axis=1)
+    boxes[:4, 6] = [0.0, np.pi / 2, np.pi, -np.pi / 4]  # axis-aligned and diagonal turns
+    corners = box_corners(boxes)
+    low, high = _extents(boxes)
+    np.testing.assert_allclose(low, corners.min(axis=1).T, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(high, corners.max(axis=1).T, rtol=0, atol=1e-12)
