@@ -22,6 +22,7 @@ from p2r_ros.model import (
     P2RNetConfig,
     decode_boxes,
     fold_batch_norms,
+    passing_objectness,
 )
 from p2r_ros.preprocess import model_input
 from p2r_ros.trajectory import Trajectory
@@ -120,6 +121,9 @@ class Predictor:
             ml = self._layouts(self.network.decode_ml(enc), enc, offset, traj, threshold)[0]
             samples = []
             if n > 0:  # the hypotheses go through decoding as one batch, n rows of the same window
-                hypotheses = BoxOutputs.concat(self.network.decode_samples(enc, n, seed))
+                # Only proposals that can pass the threshold are drawn (the draws are a fifth of a
+                # window's time); the others could never become boxes.
+                wanted = passing_objectness(enc.objectness_logits, self.decode_config, threshold=threshold)
+                hypotheses = BoxOutputs.concat(self.network.decode_samples(enc, n, seed, wanted))
                 samples = self._layouts(hypotheses, enc, offset, traj, threshold)
         return Prediction(ml=ml, samples=tuple(samples))

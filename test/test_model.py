@@ -423,6 +423,25 @@ def test_samples_reproducible_distinct_and_one_encoder_pass(small):
     assert not torch.allclose(first[0].center, first[1].center)
 
 
+def test_samples_of_wanted_proposals_do_not_depend_on_the_mask(small):
+    small.eval()
+    joints = synthetic_batch(small.config.num_frames, count=2)[0]
+    with torch.no_grad():
+        enc = small.encode(joints)
+        wanted = torch.zeros(enc.objectness_logits.shape[:2], dtype=torch.bool)
+        wanted[0, ::3] = True
+        wanted[1, :5] = True
+        every = small.decode_samples(enc, 3, 11)
+        some = small.decode_samples(enc, 3, 11, wanted)
+    for full, part in zip(every, some, strict=True):
+        assert torch.equal(full.labels, part.labels)
+        for field in ('center', 'log_size', 'heading'):
+            assert torch.equal(getattr(full, field)[wanted], getattr(part, field)[wanted])
+            assert getattr(part, field)[~wanted].isnan().all()
+    with pytest.raises(ValueError, match='proposals must be a bool tensor of shape'):
+        small.decode_samples(enc, 3, 11, wanted[:1])
+
+
 # --- Targets and losses -----------------------------------------------------------------------
 
 def test_point_box_distance_matches_geometry():

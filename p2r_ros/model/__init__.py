@@ -1,6 +1,6 @@
 """P2R-Net: the network (p2rnet), its training targets and losses (loss), and box decoding."""
 
-from p2r_ros.model.decode import DecodeConfig, Detections, decode_boxes
+from p2r_ros.model.decode import DecodeConfig, Detections, decode_boxes, passing_objectness
 from p2r_ros.model.loss import LOSS_TERMS, LossConfig, compute_loss
 from p2r_ros.model.p2rnet import (
     PRESETS,
@@ -16,5 +16,5 @@ from p2r_ros.model.p2rnet import (
 __all__ = [
     'LOSS_TERMS', 'PRESETS', 'BoxOutputs', 'DecodeConfig', 'Detections', 'Encoding', 'LossConfig',
     'P2RNet', 'P2RNetConfig', 'TrainConfig', 'compute_loss', 'count_parameters', 'decode_boxes',
-    'fold_batch_norms',
+    'fold_batch_norms', 'passing_objectness',
 ]

@@ -90,25 +90,44 @@ def _numpy(t: torch.Tensor) -> np.ndarray:
     return t.detach().to('cpu', torch.float64).numpy()
 
 
+def _threshold(config: DecodeConfig, mode: str, threshold: float | None) -> float:
+    """The objectness threshold of a decode call: the override, else the mode's own."""
+    if mode not in MODES:
+        raise ValueError(f'unknown decode mode {mode!r}; known: {", ".join(MODES)}')
+    if threshold is None:
+        threshold = config.publish_threshold if mode == 'publish' else config.eval_threshold
+    return _check_probability(threshold, 'threshold')
+
+
+def _objectness(logits: torch.Tensor) -> np.ndarray:
+    return _softmax(_numpy(logits))[..., 1]
+
+
+def passing_objectness(objectness_logits: torch.Tensor, config: DecodeConfig,
+                       mode: str = 'publish', threshold: float | None = None) -> torch.Tensor:
+    """(B, S) bool: the proposals whose objectness passes decode_boxes' threshold for the same
+    arguments (the same computation, so the same decision): the only ones whose boxes it can emit.
+    """
+    passing = _objectness(objectness_logits) > _threshold(config, mode, threshold)
+    return torch.from_numpy(passing).to(objectness_logits.device)
+
+
 def decode_boxes(out: BoxOutputs, root: torch.Tensor, config: DecodeConfig,
                  mode: str = 'publish', threshold: float | None = None) -> list[Detections]:
     """Per-sample Detections of one hypothesis (or the ML layout) of a batch.
 
     root: (B, T, 3) the root trajectory the network saw (Encoding.root). threshold overrides the
-    mode's objectness threshold (a box passes when its objectness is strictly greater).
+    mode's objectness threshold (a box passes when its objectness is strictly greater). Boxes of
+    proposals that fail it may be NaN (decode_samples' skipped proposals).
     """
-    if mode not in MODES:
-        raise ValueError(f'unknown decode mode {mode!r}; known: {", ".join(MODES)}')
-    if threshold is None:
-        threshold = config.publish_threshold if mode == 'publish' else config.eval_threshold
-    threshold = _check_probability(threshold, 'threshold')
+    threshold = _threshold(config, mode, threshold)
     b, s = out.labels.shape
     if not isinstance(root, torch.Tensor) or root.ndim != 3 or root.shape[0] != b \
             or root.shape[2] != 3:
         raise ValueError(f'root must be a tensor of shape ({b}, T, 3), got '
                          f'{tuple(getattr(root, "shape", ()))}')
     center, log_size, heading = _numpy(out.center), _numpy(out.log_size), _numpy(out.heading)
-    p_obj = _softmax(_numpy(out.objectness_logits))[..., 1]
+    p_obj = _objectness(out.objectness_logits)
     p_cls = _softmax(_numpy(out.class_logits))
     labels = out.labels.detach().cpu().numpy().astype(np.int64)
     roots = _numpy(root)

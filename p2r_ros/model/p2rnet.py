@@ -411,8 +411,8 @@ class MixtureDecoder(nn.Module):
         return self.mu.shape[1]
 
     def sample(self, pi: torch.Tensor, draws: int, uniforms: torch.Tensor) -> torch.Tensor:
-        """(N, B, S, D) means of `draws` gated draws sum_k b_k (mu_k + sigma_k eps_k), for N
-        hypotheses, from uniforms (N, B, S, P + D) in [0, 1).
+        """(N, ..., D) means of `draws` gated draws sum_k b_k (mu_k + sigma_k eps_k), for N
+        hypotheses, from mode scores pi (..., P) and uniforms (N, ..., P + D) in [0, 1).
 
         Summed over the draws, mode k is on c_k ~ Binomial(draws, pi_k) times and contributes
         c_k mu_k plus c_k independent N(0, sigma_k^2) terms; all the modes' noise together is one
@@ -423,10 +423,9 @@ class MixtureDecoder(nn.Module):
         """
         modes = pi.shape[-1]
         gate, noise = uniforms[..., :modes], uniforms[..., modes:]
-        cdf = _binomial_cdf(pi, draws).to(uniforms.dtype).expand(len(uniforms), *pi.shape, draws)
+        cdf = _binomial_cdf(pi, draws).to(uniforms.dtype)
         # c > j exactly when u >= P(c <= j): c counts the CDF values at or below u.
-        count = torch.searchsorted(cdf.contiguous(), gate.unsqueeze(-1).contiguous(), right=True)
-        count = count.squeeze(-1).to(pi.dtype)
+        count = (gate.unsqueeze(-1) >= cdf).sum(-1, dtype=pi.dtype)
         spread = (count @ self.log_sigma.exp().square()).sqrt()
         z = torch.special.ndtri(noise.clamp(min=_SMALLEST_UNIFORM))
         return (count @ self.mu + spread * z) / draws
@@ -632,14 +631,17 @@ class P2RNet(nn.Module):
                            self.heading.train_draw(enc.heading_scores, generator),
                            enc.class_logits.argmax(-1))
 
-    def decode_samples(self, enc: Encoding, n: int,
-                       generator: torch.Generator | int) -> list[BoxOutputs]:
+    def decode_samples(self, enc: Encoding, n: int, generator: torch.Generator | int,
+                       proposals: torch.Tensor | None = None) -> list[BoxOutputs]:
         """Draw n layout hypotheses from one encoding: classes from the softmax, boxes from the
         gated mixtures (each the mean of num_draws draws).
 
         generator: a torch.Generator or an integer seed. All n are drawn at once from one block of
         uniform numbers, whose row i belongs to hypothesis i: the first k of n are the k a call
         with n = k returns.
+        proposals: an optional (B, S) bool mask of the proposals whose boxes are wanted (those that
+        can pass the objectness threshold); the others get NaN boxes. The uniform block is the
+        same either way, so a wanted proposal's boxes do not depend on the mask.
         """
         if not isinstance(n, int) or isinstance(n, bool) or n < 1:
             raise ValueError(f'n must be a positive integer, got {n!r}')
@@ -651,6 +653,11 @@ class P2RNet(nn.Module):
         decoders = (self.center, self.size, self.heading)
         scores = (enc.center_scores, enc.size_scores, enc.heading_scores)
         b, s, p = enc.center_scores.shape
+        if proposals is not None and (not isinstance(proposals, torch.Tensor)
+                                      or proposals.dtype != torch.bool or proposals.shape != (b, s)):
+            raise ValueError(f'proposals must be a bool tensor of shape ({b}, {s}), got '
+                             f'{getattr(proposals, "dtype", type(proposals))} '
+                             f'{tuple(getattr(proposals, "shape", ()))}')
         widths = [p + d.dims for d in decoders]
         # One block of uniforms, hypothesis-major: hypothesis i reads row i whatever n is, so the
         # first k of n hypotheses are the k that n = k gives.
@@ -663,8 +670,15 @@ class P2RNet(nn.Module):
             labels = labels.clamp(max=cumulative.shape[-1] - 1)  # a rounding shortfall of the last sum
             parts = uniforms[..., 1:].split(widths, dim=-1)
             draws = self.config.num_draws
-            center, size, heading = (decoder.sample(pi, draws, part)
-                                     for decoder, pi, part in zip(decoders, scores, parts, strict=True))
+
+            def draw(decoder: MixtureDecoder, pi: torch.Tensor, part: torch.Tensor) -> torch.Tensor:
+                if proposals is None:
+                    return decoder.sample(pi, draws, part)
+                out = pi.new_full((n, b, s, decoder.dims), math.nan)
+                out[:, proposals] = decoder.sample(pi[proposals], draws, part[:, proposals])
+                return out
+
+            center, size, heading = (draw(*each) for each in zip(decoders, scores, parts, strict=True))
         return [self._boxes(enc, center[i], size[i], heading[i], labels[i]) for i in range(n)]
 
     def forward(self, joints: torch.Tensor,
