@@ -33,6 +33,13 @@ def test_missing_joints_take_their_nearest_present_ancestor():
     np.testing.assert_array_equal(filled[0], joints[0])
 
 
+def test_a_complete_window_comes_back_as_a_float64_copy():
+    joints = standing_person(3).astype(np.float32)
+    filled = fill_missing(joints, np.ones((3, 22), dtype=bool))
+    assert filled.dtype == np.float64 and not np.shares_memory(filled, joints)
+    np.testing.assert_array_equal(filled, joints)
+
+
 def test_missing_pelvis_is_interpolated_over_time():
     joints = standing_person(3)
     joints[:, 0] = [[0.0, 0.0, 0.9], [9.0, 9.0, 9.0], [2.0, 4.0, 0.9]]
