@@ -602,8 +602,11 @@ class P2RNet(nn.Module):
             groups = ball_query(vote_xyz, _gather(vote_xyz, picks), c.cluster_radius,
                                 c.cluster_size)
         centres = _gather(vote_xyz, picks)  # the box losses reach the votes through these
-        grouped = _gather(vote_features, groups)  # (B, S, n, d2)
-        proposal = self.aggregate(grouped).amax(dim=2)  # (B, S, d2)
+        # The first Linear acts per vote, so it runs on the M votes before the S x n gather
+        # (4x fewer rows in the small preset) instead of on every grouped copy.
+        first, *rest = self.aggregate
+        grouped = _gather(first(vote_features), groups)  # (B, S, n, d2)
+        proposal = nn.Sequential(*rest)(grouped).amax(dim=2)  # (B, S, d2)
         heads = self.objectness_class(proposal)
         return Encoding(
             root=root, seed_index=seeds, seed_skeleton=_gather(joints, seeds),
