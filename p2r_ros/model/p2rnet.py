@@ -423,9 +423,10 @@ class MixtureDecoder(nn.Module):
         """
         modes = pi.shape[-1]
         gate, noise = uniforms[..., :modes], uniforms[..., modes:]
-        cdf = _binomial_cdf(pi, draws).to(uniforms.dtype)
-        # c > j exactly when u >= P(c <= j): c counts the CDF values at or below u.
-        count = (gate.unsqueeze(-1) >= cdf).sum(-1, dtype=pi.dtype)
+        # c > j exactly when u >= P(c <= j): c counts the CDF values at or below u. The CDF's
+        # j axis goes first so that the count sums whole planes (a short last axis is slow).
+        cdf = _binomial_cdf(pi, draws).to(uniforms.dtype).movedim(-1, 0).contiguous()
+        count = (gate >= cdf[:, None]).sum(0, dtype=pi.dtype)
         spread = (count @ self.log_sigma.exp().square()).sqrt()
         z = torch.special.ndtri(noise.clamp(min=_SMALLEST_UNIFORM))
         return (count @ self.mu + spread * z) / draws
