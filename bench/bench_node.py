@@ -2,6 +2,7 @@
 
 Measures, per rate: input messages the node did not take (sent - received, from its diagnostics),
 latency from the newest pose's stamp (wall time at publish) to receipt of the layout stamped with it,
+the node's own inference time (wall clock and its worker thread's CPU time, from its diagnostics),
 and the node process's CPU use and RSS over time.
 
     .venv/bin/python bench/bench_node.py --rates 60 120 240 --seconds 60
@@ -84,6 +85,7 @@ def run_rate(rate: float, seconds: float, joints: np.ndarray, inference_hz: floa
     pub = node.create_publisher(PoseArray, POSES_TOPIC, qos_profile_sensor_data)
     latencies: list[float] = []
     inference_ms: list[float] = []
+    inference_cpu_ms: list[float] = []
     received = {'count': 0}
 
     def on_layout(msg: MarkerArray) -> None:
@@ -97,6 +99,7 @@ def run_rate(rate: float, seconds: float, joints: np.ndarray, inference_hz: floa
                 received['count'] = int(values['received'])
             if values.get('inference_latency_ms'):
                 inference_ms.append(float(values['inference_latency_ms']))
+                inference_cpu_ms.append(float(values['inference_cpu_ms']))
 
     node.create_subscription(MarkerArray, LAYOUT_TOPIC, on_layout,
                              QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
@@ -134,8 +137,9 @@ def run_rate(rate: float, seconds: float, joints: np.ndarray, inference_hz: floa
     return {'rate_hz': rate, 'sent': sent, 'received': received['count'],
             'dropped': sent - received['count'], 'layouts': len(latencies),
             'latency_ms': np.percentile(lat, [50, 95, 99]).round(1).tolist(),
-            'inference_ms_median_max': [round(float(np.median(inference_ms)), 1),
-                                        round(float(np.max(inference_ms)), 1)] if inference_ms else None,
+            **{f'{name}_median_max': [round(float(np.median(values)), 1), round(float(np.max(values)), 1)]
+               if values else None
+               for name, values in (('inference_ms', inference_ms), ('inference_cpu_ms', inference_cpu_ms))},
             'cpu_percent_first_last': [round(100 * busy[1], 1), round(100 * busy[-1], 1)],
             'rss_mib': [round(float(r), 1) for r in rss[1::max(1, len(rss) // 6)]],
             'exit_code': code}

@@ -122,6 +122,9 @@ class P2RNode(Node):
         self.stats = {'inferences': 0, 'inference_errors': 0, 'skipped_busy': 0, 'clock_jumps': 0,
                       'qos_incompatible': 0, 'input_lost': 0, 'published_layouts': 0, 'stale_clears': 0}
         self.last_latency_s: float | None = None
+        # The worker thread's CPU time for the same run: far below the latency means it waited
+        # (for the GIL, for a core); close to it, with the latency high, means a slow or busy CPU.
+        self.last_cpu_s: float | None = None
         self.last_prediction: Prediction | None = None
         self._received_at_last_report = 0
         self._last_report = time.monotonic()
@@ -267,7 +270,7 @@ class P2RNode(Node):
                                f'published layouts')
 
     def _infer(self, job: Job, output_frame: str, style: MarkerStyle) -> None:
-        began = time.monotonic()
+        began, cpu_began = time.monotonic(), time.thread_time()
         try:
             prediction = self.stream.run(job)
         except Exception as error:  # a model failure must not stop the node; it is reported
@@ -275,6 +278,7 @@ class P2RNode(Node):
             self.get_logger().error(f'inference failed: {error}', throttle_duration_sec=5.0)
             return
         self.last_latency_s = time.monotonic() - began
+        self.last_cpu_s = time.thread_time() - cpu_began
         self.stats['inferences'] += 1
         self.last_prediction = prediction
         frame = output_frame or job.window.frame_id
@@ -340,8 +344,9 @@ class P2RNode(Node):
             level, message = DiagnosticStatus.ERROR, f'{counts["inference_errors"]} inferences failed'
         values = {'input_rate_hz': f'{rate:.2f}', 'window_span_s': f'{window.span_s:.3f}',
                   'window_frames': str(len(window)),
-                  'inference_latency_ms': '' if self.last_latency_s is None
-                  else f'{self.last_latency_s * 1e3:.1f}',
+                  **{key: '' if seconds is None else f'{seconds * 1e3:.1f}'
+                     for key, seconds in (('inference_latency_ms', self.last_latency_s),
+                                          ('inference_cpu_ms', self.last_cpu_s))},
                   **{k: str(v) for k, v in counts.items()}}
         status = DiagnosticStatus(level=level, name=f'{self.get_name()}: layout inference',
                                   hardware_id=self.get_fully_qualified_name(), message=message,

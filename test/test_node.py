@@ -108,6 +108,8 @@ def test_streamed_sequence_gives_the_predictors_layouts(ros_context, executor, s
     assert compared >= 2, 'the shipped model found boxes in fewer than two windows'
     counts = node.counters()
     assert counts['inferences'] >= 4 and counts['inference_errors'] == 0
+    # The worker thread's CPU time of the last run is real and within its wall time.
+    assert 0.0 < node.last_cpu_s <= node.last_latency_s + 1e-3
     node.destroy_node()
 
 
