@@ -26,6 +26,7 @@ from p2r_ros.model.p2rnet import (
     GraphTemporalBlock,
     MixtureDecoder,
     _binomial_cdf,
+    ball_centroids,
     ball_query,
     furthest_point_sample,
     sample_seeds,
@@ -225,6 +226,19 @@ def test_furthest_point_sample_hand_made():
         furthest_point_sample(points, 6)
 
 
+def test_ball_centroids_average_the_points_in_range():
+    points = torch.tensor([[[0.0, 0.0, 0.0], [0.2, 0.0, 0.0], [0.0, 0.25, 0.0], [1.0, 0.0, 0.0],
+                            [0.3, 0.0, 0.0]]])
+    centres = torch.tensor([[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [5.0, 5.0, 5.0]]])
+    # Strictly within 0.3: the first three points for the origin (0.3 itself is out), itself only
+    # for (1, 0, 0), nothing for the far centre (the origin comes back).
+    torch.testing.assert_close(ball_centroids(points, centres, 0.3),
+                               torch.tensor([[[0.2 / 3, 0.25 / 3, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]]]))
+    points.requires_grad_(True)
+    ball_centroids(points, centres[:, :1], 0.3).sum().backward()
+    torch.testing.assert_close(points.grad[0, :, 0], torch.tensor([1 / 3, 1 / 3, 1 / 3, 0.0, 0.0]))
+
+
 def test_ball_query_order_and_padding():
     points = _line([0, 0.5, 0.1, 0.25, 0.29, 0.31, 5])[None]
     centres = _line([0, 0.45, 5, 3])[None]
@@ -310,10 +324,14 @@ def _check_shapes(model, batch, joints):
     for hypothesis in [out, model.decode_ml(enc), *model.decode_samples(enc, 2, 0)]:
         assert {k: tuple(getattr(hypothesis, k).shape) for k in boxes} == boxes
         assert hypothesis.center.dtype == torch.float32
-    # Proposals are votes, picked in FPS order (slot 0 is vote 0), and seeds are frames.
+    # Proposals are picked in FPS order (slot 0 is vote 0), each centred on the centroid of the
+    # votes within cluster_radius of its pick, and seeds are frames.
     assert (enc.proposal_index[:, 0] == 0).all()
-    assert torch.equal(enc.proposal_xyz, torch.gather(
-        enc.vote_xyz, 1, enc.proposal_index[..., None].expand(-1, -1, 3)))
+    picked = torch.gather(enc.vote_xyz, 1, enc.proposal_index[..., None].expand(-1, -1, 3))
+    for b in range(batch):
+        for k in (0, s // 2, s - 1):
+            near = (enc.vote_xyz[b] - picked[b, k]).norm(dim=-1) < c.cluster_radius
+            torch.testing.assert_close(enc.proposal_xyz[b, k], enc.vote_xyz[b][near].mean(0))
     assert ((enc.seed_index >= 0) & (enc.seed_index < c.num_frames)).all()
 
 

@@ -25,7 +25,9 @@ Where this departs from the official code, deliberately (notes/official-implemen
   positive proposal and the loss averaged 21-27 over steps 100-125 (from ~300); with 1/P every
   step had positives and the loss averaged 1.0-1.1 (from 11-13);
 - FPS has no origin skip, proposals stay in FPS pick order, every tensor is float32, validation
-  uses the deterministic decoder, and the number of draws per hypothesis comes from the preset.
+  uses the deterministic decoder, and the number of draws per hypothesis comes from the preset;
+- a proposal's centre, to which the box's centre offset is added, is the centroid of the votes
+  within cluster_radius of the vote FPS picked, not that vote alone.
 """
 
 import copy
@@ -281,6 +283,16 @@ def ball_query(points: torch.Tensor, centres: torch.Tensor, radius: float,
     return torch.where(first == count, head, first)
 
 
+def ball_centroids(points: torch.Tensor, centres: torch.Tensor, radius: float) -> torch.Tensor:
+    """(B, S, D) mean of all points strictly within radius of each centre (B, S, D).
+
+    A centre with no point in range gets the origin; P2R-Net's centres are points themselves, so
+    each counts at least itself. Differentiable in points; which points count is not.
+    """
+    inside = (torch.cdist(centres, points).square() < radius * radius).to(points.dtype)
+    return (inside @ points) / inside.sum(-1, keepdim=True).clamp(min=1.0)
+
+
 def _gather(values: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
     """Rows of values (B, N, ...) at index (B, ...): (B, *index.shape[1:], ...)."""
     rows = torch.arange(values.shape[0], device=values.device).view(-1, *[1] * (index.ndim - 1))
@@ -491,7 +503,7 @@ class Encoding:
     seed_skeleton: torch.Tensor  # (B, M, J, 3) joints at the seed frames, for vote targets
     vote_xyz: torch.Tensor  # (B, M, 3)
     proposal_index: torch.Tensor  # (B, S) vote picked by FPS for each proposal, in pick order
-    proposal_xyz: torch.Tensor  # (B, S, 3) cluster centres (the picked votes)
+    proposal_xyz: torch.Tensor  # (B, S, 3) cluster centres: centroids of the votes in each ball
     center_scores: torch.Tensor  # (B, S, P) mode scores of the centre-offset decoder
     size_scores: torch.Tensor  # (B, S, P) of the log-size decoder
     heading_scores: torch.Tensor  # (B, S, P) of the (sin, cos) yaw decoder
@@ -602,7 +614,11 @@ class P2RNet(nn.Module):
             picks = furthest_point_sample(vote_xyz, c.num_proposals)
             groups = ball_query(vote_xyz, _gather(vote_xyz, picks), c.cluster_radius,
                                 c.cluster_size)
-        centres = _gather(vote_xyz, picks)  # the box losses reach the votes through these
+        # A cluster's centre is the centroid of its ball's votes, not the one vote FPS picked:
+        # each vote is a noisy guess at the same object centre, and the mean of the guesses is
+        # a better one. With the weights trained on the picked vote, this alone raised validation
+        # mAP@0.5 from 12.6 to 18.7 (docs/RESULTS.md). The box losses reach the votes through it.
+        centres = ball_centroids(vote_xyz, _gather(vote_xyz, picks), c.cluster_radius)
         # The first Linear acts per vote, so it runs on the M votes before the S x n gather
         # (4x fewer rows in the small preset) instead of on every grouped copy.
         first, *rest = self.aggregate
