@@ -17,7 +17,8 @@ model:
   cluster_size: 16
   head_channels: 128
   num_modes: 100            # P
-  num_draws: 10             # N_s: draws averaged into one sampled hypothesis
+  num_draws: 100            # N_s: draws averaged into one sampled hypothesis (the top of the
+                            # paper's 1-100; fewer left every hypothesis worse than the ML layout)
 train:
   batch_size: 8
   lr: 1.0e-3
