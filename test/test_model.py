@@ -671,13 +671,17 @@ def test_decode_network_outputs_end_to_end(small):
         assert det.boxes.shape[1] == 7 and len(det.scores) == len(det.labels)
 
 
-def test_binomial_cdf_matches_the_formula_and_the_edges():
-    p = torch.tensor([0.0, 0.03, 0.5, 0.77, 1.0])
-    cdf = _binomial_cdf(p, 10)
+@pytest.mark.parametrize('trials, dtype, atol', [(10, torch.float64, 1e-12), (100, torch.float64, 1e-12),
+                                                 (10, torch.float32, 1e-6), (100, torch.float32, 5e-6)])
+def test_binomial_cdf_matches_the_formula_and_the_edges(trials, dtype, atol):
+    p = torch.tensor([0.0, 1e-6, 0.03, 0.5, 0.77, 1 - 1e-6, 1.0], dtype=dtype)
+    cdf = _binomial_cdf(p, trials)
+    assert cdf.dtype == dtype
     for row, prob in zip(cdf.tolist(), p.tolist(), strict=True):
-        want = np.cumsum([math.comb(10, j) * prob ** j * (1 - prob) ** (10 - j) for j in range(11)])[:10]
-        np.testing.assert_allclose(row, want, atol=1e-12)
-    assert cdf[0].tolist() == [1.0] * 10 and cdf[-1].tolist() == [0.0] * 10
+        want = np.cumsum([math.comb(trials, j) * prob ** j * (1 - prob) ** (trials - j)
+                          for j in range(trials + 1)])[:trials]
+        np.testing.assert_allclose(row, want, rtol=0, atol=atol)
+    assert cdf[0].tolist() == [1.0] * trials and cdf[-1].tolist() == [0.0] * trials
 
 
 def test_sampled_labels_follow_the_class_softmax(small):

@@ -435,10 +435,11 @@ class MixtureDecoder(nn.Module):
         """
         modes = pi.shape[-1]
         gate, noise = uniforms[..., :modes], uniforms[..., modes:]
-        # c > j exactly when u >= P(c <= j): c counts the CDF values at or below u. The CDF's
-        # j axis goes first so that the count sums whole planes (a short last axis is slow).
-        cdf = _binomial_cdf(pi, draws).to(uniforms.dtype).movedim(-1, 0).contiguous()
-        count = (gate >= cdf[:, None]).sum(0, dtype=pi.dtype)
+        # c > j exactly when u >= P(c <= j): c counts the CDF values at or below u, a binary
+        # search in the one CDF of each proposal's mode that all N hypotheses share.
+        cdf = _binomial_cdf(pi, draws)
+        count = torch.searchsorted(cdf, gate.movedim(0, -1).contiguous(), right=True)
+        count = count.movedim(-1, 0).to(pi.dtype)
         spread = (count @ self.log_sigma.exp().square()).sqrt()
         z = torch.special.ndtri(noise.clamp(min=_SMALLEST_UNIFORM))
         return (count @ self.mu + spread * z) / draws
@@ -450,18 +451,19 @@ _SMALLEST_UNIFORM = 1e-8
 
 
 def _binomial_cdf(p: torch.Tensor, trials: int) -> torch.Tensor:
-    """(..., trials) P(c <= j) for j = 0 .. trials - 1 of c ~ Binomial(trials, p), in float64.
+    """(..., trials) P(c <= j) for j = 0 .. trials - 1 of c ~ Binomial(trials, p), in p's dtype.
 
     Products of powers, no logarithms or divisions, so p = 0 and p = 1 (a saturated sigmoid) are
-    exact.
+    exact. In float32 terms below 1e-38 underflow to 0 and the sum rounds: the CDF is within 5e-6
+    of float64's at 100 trials (test_model), at half float64's cost.
     """
-    p = p.to(torch.float64)[..., None]
+    p = p[..., None]
     ones = torch.ones_like(p)
     p_power = torch.cat([ones, p.expand(*p.shape[:-1], trials).cumprod(-1)], -1)  # p^j, j = 0..n
     q_power = torch.cat([ones, (1.0 - p).expand(*p.shape[:-1], trials).cumprod(-1)], -1).flip(-1)
-    comb = torch.tensor([math.comb(trials, j) for j in range(trials + 1)], dtype=torch.float64,
+    comb = torch.tensor([math.comb(trials, j) for j in range(trials + 1)], dtype=p.dtype,
                         device=p.device)
-    return (comb * p_power * q_power).cumsum(-1)[..., :trials]
+    return (comb * p_power * q_power)[..., :trials].cumsum(-1)  # contiguous, for searchsorted
 
 
 def _initial_centre_modes(modes: int) -> torch.Tensor:
