@@ -1,7 +1,8 @@
 # P2R-Net sized for CPUs, the shipped default: 4 x 32-channel ST-GCN blocks, 256 frames, 296 k
-# parameters (paper: 1.38 M on our 22 joints). Measured on one core (torch.set_num_threads(1)):
-# maximum-likelihood layout of a window (encode + decode + NMS) 14-15 ms, 10 sampled layouts
-# 34-36 ms; a training step of batch 8 takes 0.28-0.31 s on 2 cores (paper preset: 12-20 s).
+# parameters (paper: 1.38 M on our 22 joints). Measured on one core (torch.set_num_threads(1),
+# bench/bench_model.py, session 5): maximum-likelihood layout of a window (resampling, encode,
+# decode, NMS) 18 ms, with 10 sampled layouts 29 ms; a training step of batch 8 takes 0.28-0.64 s
+# on 2 cores (paper preset: 12-20 s). docs/BENCHMARKS.md has the figures and their spread.
 model:
   num_frames: 256           # N: the window is resampled to this many frames
   pose_channels: 32         # d1
