@@ -259,22 +259,26 @@ def furthest_point_sample(points: torch.Tensor, n: int) -> torch.Tensor:
     return picked
 
 
-def ball_query(points: torch.Tensor, centres: torch.Tensor, radius: float,
-               nsample: int) -> torch.Tensor:
-    """(B, S, nsample) indices of the first nsample points (in index order) within radius.
-
-    A point counts when its squared distance is strictly below radius^2. Groups with fewer hits
-    repeat their first hit; a centre with no point in range (not one of the points) gets index 0.
-    """
+def _check_ball(points: torch.Tensor, centres: torch.Tensor, radius: float) -> None:
     if points.ndim != 3 or centres.ndim != 3 or points.shape[0] != centres.shape[0]:
         raise ValueError(f'points (B, N, D) and centres (B, S, D) must share B, got '
                          f'{tuple(points.shape)} and {tuple(centres.shape)}')
-    if radius <= 0 or nsample < 1:
-        raise ValueError(f'radius and nsample must be positive, got {radius} and {nsample}')
-    count = points.shape[1]
-    d2 = torch.cdist(centres, points).square()
-    order = torch.arange(count, device=points.device).expand_as(d2)
-    keys = torch.where(d2 < radius * radius, order, count)
+    if radius <= 0:
+        raise ValueError(f'radius must be positive, got {radius}')
+
+
+def _in_ball(points: torch.Tensor, centres: torch.Tensor, radius: float) -> torch.Tensor:
+    """(B, S, N) bool: point n counts for centre s when its squared distance is strictly below
+    radius^2; the one rule of ball_query and ball_centroids, computed once where both are needed.
+    """
+    return torch.cdist(centres, points).square() < radius * radius
+
+
+def _first_hits(inside: torch.Tensor, nsample: int) -> torch.Tensor:
+    """ball_query's groups from its (B, S, N) in-ball mask."""
+    count = inside.shape[-1]
+    order = torch.arange(count, device=inside.device).expand_as(inside)
+    keys = torch.where(inside, order, count)
     first = keys.topk(min(nsample, count), dim=-1, largest=False, sorted=True).values
     if nsample > count:
         first = torch.cat([first, first.new_full((*first.shape[:2], nsample - count), count)], -1)
@@ -283,14 +287,33 @@ def ball_query(points: torch.Tensor, centres: torch.Tensor, radius: float,
     return torch.where(first == count, head, first)
 
 
+def _centroids(points: torch.Tensor, inside: torch.Tensor) -> torch.Tensor:
+    """ball_centroids from its (B, S, N) in-ball mask."""
+    weights = inside.to(points.dtype)
+    return (weights @ points) / weights.sum(-1, keepdim=True).clamp(min=1.0)
+
+
+def ball_query(points: torch.Tensor, centres: torch.Tensor, radius: float,
+               nsample: int) -> torch.Tensor:
+    """(B, S, nsample) indices of the first nsample points (in index order) within radius.
+
+    A point counts when its squared distance is strictly below radius^2. Groups with fewer hits
+    repeat their first hit; a centre with no point in range (not one of the points) gets index 0.
+    """
+    _check_ball(points, centres, radius)
+    if nsample < 1:
+        raise ValueError(f'nsample must be positive, got {nsample}')
+    return _first_hits(_in_ball(points, centres, radius), nsample)
+
+
 def ball_centroids(points: torch.Tensor, centres: torch.Tensor, radius: float) -> torch.Tensor:
     """(B, S, D) mean of all points strictly within radius of each centre (B, S, D).
 
     A centre with no point in range gets the origin; P2R-Net's centres are points themselves, so
     each counts at least itself. Differentiable in points; which points count is not.
     """
-    inside = (torch.cdist(centres, points).square() < radius * radius).to(points.dtype)
-    return (inside @ points) / inside.sum(-1, keepdim=True).clamp(min=1.0)
+    _check_ball(points, centres, radius)
+    return _centroids(points, _in_ball(points, centres, radius))
 
 
 def _gather(values: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
@@ -614,18 +637,20 @@ class P2RNet(nn.Module):
         vote_features = F.normalize(seed_features + vote[..., 3:], dim=-1)
         with torch.no_grad():
             picks = furthest_point_sample(vote_xyz, c.num_proposals)
-            groups = ball_query(vote_xyz, _gather(vote_xyz, picks), c.cluster_radius,
-                                c.cluster_size)
+            inside = _in_ball(vote_xyz, _gather(vote_xyz, picks), c.cluster_radius)  # ball_query's rule
+            groups = _first_hits(inside, c.cluster_size)
         # A cluster's centre is the centroid of its ball's votes, not the one vote FPS picked:
         # each vote is a noisy guess at the same object centre, and the mean of the guesses is
         # a better one. With the weights trained on the picked vote, this alone raised validation
         # mAP@0.5 from 12.6 to 18.7 (docs/RESULTS.md). The box losses reach the votes through it.
-        centres = ball_centroids(vote_xyz, _gather(vote_xyz, picks), c.cluster_radius)
+        centres = _centroids(vote_xyz, inside)
         # The first Linear acts per vote, so it runs on the M votes before the S x n gather
         # (4x fewer rows in the small preset) instead of on every grouped copy.
         first, *rest = self.aggregate
         grouped = _gather(first(vote_features), groups)  # (B, S, n, d2)
-        proposal = nn.Sequential(*rest)(grouped).amax(dim=2)  # (B, S, d2)
+        for layer in rest:
+            grouped = layer(grouped)
+        proposal = grouped.amax(dim=2)  # (B, S, d2)
         heads = self.objectness_class(proposal)
         return Encoding(
             root=root, seed_index=seeds, seed_skeleton=_gather(joints, seeds),
