@@ -35,8 +35,8 @@ class Admission(enum.Enum):
     ACCEPTED = 'accepted'          # stored
     THINNED = 'thinned'            # closer than min_spacing_s to the previous kept frame: the
                                    # window's last row only until a newer frame arrives
-    DUPLICATE = 'duplicate'        # same stamp as the newest stored frame
-    OUT_OF_ORDER = 'out_of_order'  # older than the newest stored frame, by at most jump_back_s
+    DUPLICATE = 'duplicate'        # same stamp as the newest frame in the window
+    OUT_OF_ORDER = 'out_of_order'  # older than the newest frame in the window, by at most jump_back_s
 
 
 @dataclass(frozen=True)
@@ -139,9 +139,10 @@ class PoseWindow:
     def push(self, stamp_ns: int, joints: np.ndarray, mask: np.ndarray, frame_id: str) -> PushResult:
         """Offer one frame: joints (22, 3) (NaN where missing), mask (22,) bool, in frame_id.
 
-        Order of decisions against the newest stored frame: duplicate or out of order (dropped),
-        time jump or gap (cleared, then stored), another frame_id (cleared, then stored), thinning
-        (measured from the newest kept frame). An empty window accepts anything.
+        Order of decisions against the newest frame in the window (kept or standing in):
+        duplicate or out of order (dropped), time jump or gap (cleared, then stored), another
+        frame_id (cleared, then stored), thinning (measured from the newest kept frame). An empty
+        window accepts anything.
         """
         points, observed = self._check_frame(stamp_ns, joints, mask, frame_id)
         stamp = int(stamp_ns)
