@@ -104,6 +104,22 @@ def points_in_boxes(points: np.ndarray, boxes: np.ndarray, margin: float = 0.0) 
     return inside
 
 
+def boxes_near_points(points: np.ndarray, boxes: np.ndarray, margin: float = 0.0,
+                      stride: int = 8) -> np.ndarray:
+    """(N,) mask: some point lies in box n grown by `margin`; points_in_boxes(...).any(axis=0).
+
+    Every `stride`-th point is tested first, and only the boxes none of those reach are tested
+    against the rest: the decoder asks this of every window's 256 root positions and a few hundred
+    candidates, most of which an early point already settles (about 8x less work).
+    """
+    p = check_points(points)
+    near = points_in_boxes(p[::stride], boxes, margin).any(axis=0)
+    open_ = np.flatnonzero(~near)
+    if len(open_) and stride > 1:
+        near[open_] = points_in_boxes(p, check_boxes(boxes)[open_], margin).any(axis=0)
+    return near
+
+
 def distance_to_boxes(points: np.ndarray, boxes: np.ndarray) -> np.ndarray:
     """(P, N) Euclidean distance from each point to each solid box (0 inside)."""
     local = points_to_box_frames(points, boxes)

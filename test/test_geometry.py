@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from p2r_ros.geometry import (
+    boxes_near_points,
     _extents,
     aabb_iou,
     bev_corners,
@@ -61,6 +62,20 @@ def test_points_in_rotated_grown_boxes_agree_with_their_own_frames():
     probe = np.array([[0.0, 0.9, 0.5], [0.9, 0.0, 0.5]])
     assert points_in_boxes(probe, turned)[:, 0].tolist() == [True, False]
     assert points_in_boxes(probe, turned, margin=0.8)[:, 0].tolist() == [True, True]
+
+
+@pytest.mark.parametrize('stride', [1, 8, 1000])
+def test_boxes_near_points_is_any_point_in_the_grown_box(stride):
+    rng = np.random.default_rng(6)
+    # A walk through a room: consecutive points close together, as a window's root positions are.
+    points = np.cumsum(rng.normal(0.0, 0.05, (256, 3)), axis=0) + [0.0, 0.0, 0.9]
+    boxes = np.column_stack([rng.uniform(-3, 3, (300, 3)), rng.uniform(0.05, 1.5, (300, 3)),
+                             rng.uniform(-4, 4, 300)])
+    for margin in (0.0, 1.0):
+        want = points_in_boxes(points, boxes, margin=margin).any(axis=0)
+        assert want.any() and not want.all()
+        np.testing.assert_array_equal(boxes_near_points(points, boxes, margin, stride), want)
+    assert boxes_near_points(points, boxes[:0], 1.0, stride).shape == (0,)
 
 
 @pytest.mark.parametrize('yaw', [0.0, 0.3, -2.0])

@@ -26,6 +26,7 @@ from p2r_ros.model.p2rnet import (
     GraphTemporalBlock,
     MixtureDecoder,
     _binomial_cdf,
+    _gate_counts,
     ball_centroids,
     ball_query,
     furthest_point_sample,
@@ -682,6 +683,31 @@ def test_binomial_cdf_matches_the_formula_and_the_edges(trials, dtype, atol):
                           for j in range(trials + 1)])[:trials]
         np.testing.assert_allclose(row, want, rtol=0, atol=atol)
     assert cdf[0].tolist() == [1.0] * trials and cdf[-1].tolist() == [0.0] * trials
+
+
+@pytest.mark.parametrize('trials', [1, 5, 12, 13, 100])
+def test_binomial_cdf_head_is_the_whole_cdfs_first_values(trials):
+    p = torch.cat([torch.tensor([0.0, 1.0, 1e-6, 1 - 1e-6]),
+                   torch.rand(200, generator=torch.Generator().manual_seed(0)) ** 3])
+    whole = _binomial_cdf(p, trials)
+    for terms in sorted({1, min(5, trials), min(12, trials), trials}):
+        assert torch.equal(_binomial_cdf(p, trials, terms), whole[:, :terms])
+
+
+def test_gate_counts_are_the_binary_search_in_the_whole_cdf():
+    # Scores from 0 to 1, so that some modes need more than the CDF's head and some do not.
+    generator = torch.Generator().manual_seed(4)
+    pi = torch.rand(6, 50, generator=generator) ** 4
+    pi[0, :3] = torch.tensor([0.0, 1.0, 0.5])
+    gate = torch.rand(10, 6, 50, generator=generator)
+    counts = _gate_counts(pi, 100, gate)
+    want = torch.searchsorted(_binomial_cdf(pi, 100), gate.movedim(0, -1).contiguous(), right=True)
+    assert counts.shape == (10, 6, 50) and counts.dtype == torch.int64
+    assert torch.equal(counts, want.movedim(-1, 0))
+    assert (counts[:, 0, 0] == 0).all() and (counts[:, 0, 1] == 100).all()
+    assert counts.max() > 12  # the whole-CDF path ran
+    # The first k of n hypotheses' counts are the counts of k hypotheses.
+    assert torch.equal(_gate_counts(pi, 100, gate[:2]), counts[:2])
 
 
 def test_sampled_labels_follow_the_class_softmax(small):

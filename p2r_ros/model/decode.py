@@ -24,7 +24,7 @@ import numpy as np
 import torch
 
 from p2r_ros.classes import CLASSES, NUM_CLASSES
-from p2r_ros.geometry import check_iou_threshold, nms, points_in_boxes, wrap_angle
+from p2r_ros.geometry import boxes_near_points, check_iou_threshold, nms, wrap_angle
 from p2r_ros.model.p2rnet import BoxOutputs, PresetSection
 
 MODES: tuple[str, ...] = ('publish', 'evaluate')
@@ -144,7 +144,7 @@ def decode_boxes(out: BoxOutputs, root: torch.Tensor, config: DecodeConfig,
     near = np.zeros(len(rows), dtype=bool)
     for i in ([0] if shared_root else range(b)):
         tested = slice(None) if shared_root else rows == i
-        near[tested] = points_in_boxes(roots[i], candidates[tested], margin=config.root_margin).any(axis=0)
+        near[tested] = boxes_near_points(roots[i], candidates[tested], margin=config.root_margin)
     result = []
     for i in range(b):
         mine = np.flatnonzero((rows == i) & near)

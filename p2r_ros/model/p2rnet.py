@@ -458,11 +458,7 @@ class MixtureDecoder(nn.Module):
         """
         modes = pi.shape[-1]
         gate, noise = uniforms[..., :modes], uniforms[..., modes:]
-        # c > j exactly when u >= P(c <= j): c counts the CDF values at or below u, a binary
-        # search in the one CDF of each proposal's mode that all N hypotheses share.
-        cdf = _binomial_cdf(pi, draws)
-        count = torch.searchsorted(cdf, gate.movedim(0, -1).contiguous(), right=True)
-        count = count.movedim(-1, 0).to(pi.dtype)
+        count = _gate_counts(pi, draws, gate).to(pi.dtype)
         spread = (count @ self.log_sigma.exp().square()).sqrt()
         z = torch.special.ndtri(noise.clamp(min=_SMALLEST_UNIFORM))
         return (count @ self.mu + spread * z) / draws
@@ -473,20 +469,66 @@ class MixtureDecoder(nn.Module):
 _SMALLEST_UNIFORM = 1e-8
 
 
-def _binomial_cdf(p: torch.Tensor, trials: int) -> torch.Tensor:
-    """(..., trials) P(c <= j) for j = 0 .. trials - 1 of c ~ Binomial(trials, p), in p's dtype.
+# Counts below this are read from a head of the CDF, which is all most modes need: a mode of
+# score 0.03 reaches 12 of 100 draws with probability 5e-5 (the shipped model's sampled proposals
+# have a median mode score under 0.01).
+_HEAD_TERMS = 12
 
-    Products of powers, no logarithms or divisions, so p = 0 and p = 1 (a saturated sigmoid) are
-    exact. In float32 terms below 1e-38 underflow to 0 and the sum rounds: the CDF is within 5e-6
-    of float64's at 100 trials (test_model), at half float64's cost.
+
+def _power(x: torch.Tensor, exponent: int) -> torch.Tensor:
+    """The power x ** exponent by square and multiply: a fixed chain of products, exact at 0 and 1."""
+    out, square = torch.ones_like(x), x
+    while exponent:
+        if exponent & 1:
+            out = out * square
+        square, exponent = square * square, exponent >> 1
+    return out
+
+
+def _binomial_cdf(p: torch.Tensor, trials: int, terms: int | None = None) -> torch.Tensor:
+    """(..., terms) P(c <= j) for j = 0 .. terms - 1 of c ~ Binomial(trials, p), in p's dtype;
+    all of j = 0 .. trials - 1 by default.
+
+    Each term C(trials, j) p^j (1 - p)^(trials - j) is a product of powers, no logarithms or
+    divisions, so p = 0 and p = 1 (a saturated sigmoid) are exact. The powers of 1 - p below
+    _HEAD_TERMS come from one fixed chain of products whatever `terms` is, and the sum runs in
+    order, so the first k values are the same floats for every terms >= k (which _gate_counts
+    relies on). In float32 terms below 1e-38 underflow to 0 and the sum rounds: the CDF is within
+    5e-6 of float64's at 100 trials (test_model).
     """
+    terms = trials if terms is None else terms
+    head = min(_HEAD_TERMS, trials)
     p = p[..., None]
+    q = 1.0 - p
     ones = torch.ones_like(p)
-    p_power = torch.cat([ones, p.expand(*p.shape[:-1], trials).cumprod(-1)], -1)  # p^j, j = 0..n
-    q_power = torch.cat([ones, (1.0 - p).expand(*p.shape[:-1], trials).cumprod(-1)], -1).flip(-1)
-    comb = torch.tensor([math.comb(trials, j) for j in range(trials + 1)], dtype=p.dtype,
-                        device=p.device)
-    return (comb * p_power * q_power)[..., :trials].cumsum(-1)  # contiguous, for searchsorted
+    p_power = torch.cat([ones, p.expand(*p.shape[:-1], terms - 1).cumprod(-1)], -1)  # p^j
+    # (1 - p)^(trials - j): below the head's end as (1 - p)^(trials - head + 1) (1 - p)^(head - 1 - j).
+    q_power = [_power(q, trials - head + 1)
+               * torch.cat([ones, q.expand(*q.shape[:-1], head - 1).cumprod(-1)], -1).flip(-1)]
+    if terms > head:
+        q_power.append(q.expand(*q.shape[:-1], trials - head).cumprod(-1).flip(-1))
+    comb = torch.tensor([math.comb(trials, j) for j in range(terms)], dtype=p.dtype, device=p.device)
+    return (comb * p_power * torch.cat(q_power, -1)[..., :terms]).cumsum(-1)  # contiguous, for searchsorted
+
+
+def _gate_counts(pi: torch.Tensor, draws: int, gate: torch.Tensor) -> torch.Tensor:
+    """(N, ..., P) int64 counts c ~ Binomial(draws, pi) from gate uniforms (N, ..., P): c > j
+    exactly when u >= P(c <= j), so c is the number of CDF values at or below u, a binary search
+    in the one CDF of each proposal's mode that all N hypotheses share.
+
+    Only the CDF's first _HEAD_TERMS values are computed for every mode; a mode one of whose
+    gates lies beyond them gets the whole CDF. The head's values are the whole CDF's own first
+    values (_binomial_cdf), so a count never depends on which path its mode took.
+    """
+    n = gate.shape[0]
+    flat = pi.reshape(-1)
+    gates = gate.movedim(0, -1).reshape(-1, n).contiguous()
+    head = min(_HEAD_TERMS, draws)
+    count = torch.searchsorted(_binomial_cdf(flat, draws, head), gates, right=True)
+    beyond = torch.nonzero((count == head).any(-1))[:, 0] if head < draws else count[:0, 0]
+    if len(beyond):
+        count[beyond] = torch.searchsorted(_binomial_cdf(flat[beyond], draws), gates[beyond], right=True)
+    return count.view(*pi.shape, n).movedim(-1, 0)
 
 
 def _initial_centre_modes(modes: int) -> torch.Tensor:
