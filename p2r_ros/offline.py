@@ -128,6 +128,7 @@ def process_bag(bag: str | Path, topic: str, predictor: Predictor, values: Mappi
 
     # Writes wait in log-time order until the inference of every tick before them is done.
     pending: deque = deque()
+    ticks_pending = 0  # the 'tick' entries of pending
     pool = (ProcessPoolExecutor(workers, initializer=_start_worker,
                                 initargs=(predictor.meta['checkpoint'], str(predictor.device)))
             if workers > 1 else None)
@@ -155,13 +156,15 @@ def process_bag(bag: str | Path, topic: str, predictor: Predictor, values: Mappi
         """Write from the front while its inference is done; wait while more than `wait_for` ticks
         are in flight.
         """
+        nonlocal ticks_pending
         while pending:
             kind, *item = pending[0]
             if kind == 'tick':
                 at_ns, job, future = item
-                if not future.done() and sum(p[0] == 'tick' for p in pending) <= wait_for:
+                if not future.done() and ticks_pending <= wait_for:
                     return
                 publish(at_ns, job, future.result())
+                ticks_pending -= 1
             elif writer is not None:
                 writer.write_raw(*item)
             pending.popleft()
@@ -184,6 +187,7 @@ def process_bag(bag: str | Path, topic: str, predictor: Predictor, values: Mappi
         return _tick_at_or_after(stale_from, period_ns)
 
     def tick(at_ns: int) -> None:
+        nonlocal ticks_pending
         job = stream.take_job(want_samples=True, now_ns=at_ns)
         if stream.input_is_stale(at_ns) and shown:
             flush(0)  # every layout before the clear is written first
@@ -191,6 +195,7 @@ def process_bag(bag: str | Path, topic: str, predictor: Predictor, values: Mappi
         if job is not None:
             future = pool.submit(_run_in_worker, job) if pool else _done(stream.run(job))
             pending.append(('tick', at_ns, job, future))
+            ticks_pending += 1
             flush(2 * workers)
 
     def run() -> None:
