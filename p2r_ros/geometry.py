@@ -90,8 +90,8 @@ def points_in_boxes(points: np.ndarray, boxes: np.ndarray, margin: float = 0.0) 
     """(P, N) mask: point p lies in box n grown by `margin` on every half-extent.
 
     Axis by axis on (P, N) planes rather than through points_to_box_frames' (P, N, 3) stack: the
-    decoder's far-box test runs this on every window's 256 root positions against a few hundred
-    candidate boxes, and the planes are about four times faster.
+    decoder's far-box test runs this on a window's root positions (one per model frame) against a
+    few hundred candidate boxes, and the planes are about four times faster.
     """
     p = check_points(points)
     b = check_boxes(boxes)
@@ -109,7 +109,7 @@ def boxes_near_points(points: np.ndarray, boxes: np.ndarray, margin: float = 0.0
     """(N,) mask: some point lies in box n grown by `margin`; points_in_boxes(...).any(axis=0).
 
     Every `stride`-th point is tested first, and only the boxes none of those reach are tested
-    against the rest: the decoder asks this of every window's 256 root positions and a few hundred
+    against the rest: the decoder asks this of every window's root positions and a few hundred
     candidates, most of which an early point already settles (about 8x less work).
     """
     p = check_points(points)

@@ -140,11 +140,15 @@ def train(data: str | Path, preset: str, out: str | Path, split_level: str = 's1
         model.load_state_dict(model_tensors(tensors))
         _restore_optimizer(optimizer, tensors, meta['optimizer'])
         start_epoch, best_map, history = meta['epoch'] + 1, meta['best_map'], meta['history']
-    elif init is not None:  # continue from earlier weights (of the same preset) with a fresh schedule
-        tensors, meta = load_checkpoint(init)
-        if meta.get('model') != asdict(model_config):
-            raise ValueError(f'--init {init} was trained with other model sizes than preset {preset!r}')
-        model.load_state_dict(model_tensors(tensors))
+    elif init is not None:
+        # Continue from earlier weights with a fresh schedule. The sizes that shape no parameter
+        # (num_frames, num_seeds, num_draws, ...) may differ: a fine-tune to a new timeline.
+        tensors, _ = load_checkpoint(init)
+        try:
+            model.load_state_dict(model_tensors(tensors))
+        except RuntimeError as error:
+            raise ValueError(f'--init {init} does not fit preset {preset!r}: '
+                             f'{str(error).splitlines()[0]}') from None
     # A shorter or longer run than the preset's keeps the shape of its schedule.
     scale = epochs / train_config.epochs
     milestones = sorted({round(m * scale) for m in train_config.milestones} - {0}) or [epochs]

@@ -5,12 +5,12 @@ import numpy as np
 import pytest
 
 from p2r_ros.geometry import (
-    boxes_near_points,
     _extents,
     aabb_iou,
     bev_corners,
     box_corners,
     box_iou,
+    boxes_near_points,
     check_iou_threshold,
     distance_to_boxes,
     nms,
