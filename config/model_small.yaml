@@ -1,10 +1,11 @@
-# P2R-Net sized for CPUs, the shipped default: 4 x 32-channel ST-GCN blocks, 256 frames, 296 k
-# parameters (paper: 1.38 M on our 22 joints). Measured on one core (torch.set_num_threads(1),
-# bench/bench_model.py, session 5): maximum-likelihood layout of a window (resampling, encode,
-# decode, NMS) 18 ms, with 10 sampled layouts 29 ms; a training step of batch 8 takes 0.28-0.64 s
-# on 2 cores (paper preset: 12-20 s). docs/BENCHMARKS.md has the figures and their spread.
+# P2R-Net sized for CPUs, the shipped default: 4 x 32-channel ST-GCN blocks, 128 frames, 296 k
+# parameters (paper: 1.38 M on our 22 joints). 128 frames since session 6 (256 before): a third
+# less time per window for 1.1 points of S1 mAP@0.5 (docs/RESULTS.md). Measured on one core
+# (bench/compare_checkpoints.py, the bedroom recording's 2-minute windows, session 6): the
+# maximum-likelihood layout of a window (resampling, encode, decode, NMS) 11.6 ms, with 10 sampled
+# layouts 17.3 ms. docs/BENCHMARKS.md has the figures and their spread.
 model:
-  num_frames: 256           # N: the window is resampled to this many frames
+  num_frames: 128           # N: the window is resampled to this many frames
   pose_channels: 32         # d1
   temporal_neighbours: 20   # k: root displacements to frames -k/2 .. k/2-1
   gcn_blocks: 4
@@ -12,7 +13,7 @@ model:
   temporal_kernel: 3
   max_hop: 2                # K = 5 adjacency kernels
   frame_channels: 128       # d2
-  num_seeds: 256            # M
+  num_seeds: 128            # M
   seed_time_share: 0.5      # half the seeds even in time, half even in root arc length
   seed_min_path: 0.05       # m: shorter root paths count as standing still
   num_proposals: 64         # V

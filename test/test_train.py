@@ -7,6 +7,7 @@ import pytest
 from p2r_ros.checkpoint import load_checkpoint
 from p2r_ros.cli import main
 from p2r_ros.data import open_dataset
+from p2r_ros.model import P2RNetConfig
 from p2r_ros.predictor import Predictor
 from p2r_ros.synth.dataset import default_options, generate_dataset
 from p2r_ros.trajectory import Trajectory
@@ -116,4 +117,4 @@ def test_two_process_ddp_training_under_torchrun(tiny_data, tmp_path):
     history = json.loads((run / 'last.json').read_text())['history']
     assert [entry['epoch'] for entry in history] == [0, 1]
     assert history[1]['loss']['total'] < history[0]['loss']['total']
-    assert Predictor.load(run / 'last').num_frames == 256
+    assert Predictor.load(run / 'last').num_frames == P2RNetConfig.from_preset('small').num_frames
