@@ -453,12 +453,17 @@ class MixtureDecoder(nn.Module):
         c_k mu_k plus c_k independent N(0, sigma_k^2) terms; all the modes' noise together is one
         normal of variance sum_k c_k sigma_k^2 per dimension. That is exactly the distribution of
         the draws one by one, from P + D numbers instead of draws x P x (1 + D): c_k from the
-        binomial's inverse CDF (computed once for all hypotheses), the noise from the normal
-        quantile function.
+        binomial's inverse CDF (computed once for all hypotheses, _gate_counts), the noise from
+        the normal quantile function (from_counts).
         """
         modes = pi.shape[-1]
-        gate, noise = uniforms[..., :modes], uniforms[..., modes:]
-        count = _gate_counts(pi, draws, gate).to(pi.dtype)
+        return self.from_counts(_gate_counts(pi, draws, uniforms[..., :modes]), uniforms[..., modes:], draws)
+
+    def from_counts(self, count: torch.Tensor, noise: torch.Tensor, draws: int) -> torch.Tensor:
+        """(N, ..., D) the mean of `draws` gated draws whose modes were on `count` (N, ..., P)
+        times, with the summed noise from uniforms (N, ..., D) (see sample).
+        """
+        count = count.to(noise.dtype)
         spread = (count @ self.log_sigma.exp().square()).sqrt()
         z = torch.special.ndtri(noise.clamp(min=_SMALLEST_UNIFORM))
         return (count @ self.mu + spread * z) / draws
@@ -758,17 +763,26 @@ class P2RNet(nn.Module):
                                         uniforms[..., :1].contiguous(), right=True)[..., 0]
             labels = labels.clamp(max=cumulative.shape[-1] - 1)  # a rounding shortfall of the last sum
             parts = uniforms[..., 1:].split(widths, dim=-1)
+            if proposals is not None:
+                scores = tuple(pi[proposals] for pi in scores)
+                parts = tuple(part[:, proposals] for part in parts)
+            # The gate counts of all three decoders in one pass: counts are per mode and gate.
             draws = self.config.num_draws
-
-            def draw(decoder: MixtureDecoder, pi: torch.Tensor, part: torch.Tensor) -> torch.Tensor:
-                if proposals is None:
-                    return decoder.sample(pi, draws, part)
-                out = pi.new_full((n, b, s, decoder.dims), math.nan)
-                out[:, proposals] = decoder.sample(pi[proposals], draws, part[:, proposals])
-                return out
-
-            center, size, heading = (draw(*each) for each in zip(decoders, scores, parts, strict=True))
+            counts = _gate_counts(torch.cat(scores, -1), draws,
+                                  torch.cat([part[..., :p] for part in parts], -1)).split(p, -1)
+            center, size, heading = (
+                self._wanted(decoder.from_counts(count, part[..., p:], draws), proposals, b, s)
+                for decoder, count, part in zip(decoders, counts, parts, strict=True))
         return [self._boxes(enc, center[i], size[i], heading[i], labels[i]) for i in range(n)]
+
+    @staticmethod
+    def _wanted(values: torch.Tensor, proposals: torch.Tensor | None, b: int, s: int) -> torch.Tensor:
+        """(N, B, S, D) from the wanted proposals' (N, W, D), NaN elsewhere (all wanted: as is)."""
+        if proposals is None:
+            return values
+        out = values.new_full((values.shape[0], b, s, values.shape[-1]), math.nan)
+        out[:, proposals] = values
+        return out
 
     def forward(self, joints: torch.Tensor,
                 mask: torch.Tensor | None = None) -> tuple[Encoding, BoxOutputs]:
