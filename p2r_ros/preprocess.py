@@ -82,7 +82,9 @@ def model_input(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(num_frames, 22, 3) float32 joints in the model frame, the resampled mask, and the offset."""
     check_window(joints, mask, times_s)
-    filled = fill_missing(joints, mask)
+    # A complete window is resampled as it is: the same float64 result without a float64 copy of
+    # every stored frame (a 2-minute window's 0.3 ms).
+    filled = joints if mask.all() else fill_missing(joints, mask)
     resampled = resample_uniform(filled, times_s, num_frames)
     nearest = np.clip(np.searchsorted(times_s, np.linspace(times_s[0], times_s[-1], num_frames)),
                       0, len(times_s) - 1)

@@ -71,6 +71,16 @@ def test_model_input_centres_the_window_and_puts_the_floor_at_zero():
     assert out[:, JOINT_INDEX['left_foot'], 2].min() == pytest.approx(FOOT_JOINT_FLOOR_HEIGHT, abs=1e-5)
 
 
+def test_a_complete_float32_window_gives_what_its_float64_fill_gives():
+    rng = np.random.default_rng(3)
+    joints = (standing_person(40) + rng.normal(0.0, 0.05, (40, 22, 3))).astype(np.float32)
+    mask, times = np.ones((40, 22), dtype=bool), np.sort(rng.uniform(0, 10, 40))
+    fast = model_input(joints, mask, times, 16)
+    filled = model_input(fill_missing(joints, mask), mask, times, 16)
+    for got, want in zip(fast, filled, strict=True):
+        np.testing.assert_array_equal(got, want)
+
+
 @pytest.mark.parametrize('bad, message', [
     (dict(joints=np.zeros((5, 21, 3))), 'joints must have shape'),
     (dict(times=np.array([0.0, 1.0, 1.0, 2.0, 3.0])), 'strictly increasing'),
