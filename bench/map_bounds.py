@@ -1,12 +1,13 @@
 """What the mAP@0.5 target asks of a model on our data: oracle bounds and the shipped model's errors.
 
-Not a speed bench: it measures the test split. Two parts, on the S1 test sequences:
+Not a speed bench: it measures the test split. Three parts, on the S1 test sequences:
 - oracle layouts built from the ground truth with one thing taken away (the size replaced by the
   class median of the training targets, the centre moved by Gaussian noise), scored with the
   evaluation's own AP: which errors alone cost how much mAP;
 - the checkpoint's maximum-likelihood boxes against the ground truth: for every target, the
   detected box nearest to it in xy (evaluation mode lists every box under every class, so this is
-  the nearest box whatever its class), its centre, height, yaw and size errors.
+  the nearest box whatever its class), its centre, height, yaw and size errors;
+- for the targets some box covers at IoU >= 0.25, whether that box is given the target's class.
 
     .venv/bin/python bench/map_bounds.py --data data/generated/v1 [--checkpoint CKPT] [--every 1]
 """
@@ -72,6 +73,23 @@ def nearest_errors(ml: list, truth: list[metrics.GroundTruth]) -> np.ndarray:
     return np.array(rows, dtype=np.float64)
 
 
+def covering_labels(ml: list, truth: list[metrics.GroundTruth]) -> list[tuple[int, int]]:
+    """(target class, label) for every target that some box covers at 3D IoU >= 0.25: the label
+    is the class the best-covering box's proposal scores highest, the one a published layout shows.
+    """
+    pairs = []
+    for found, gt in zip(ml, truth, strict=True):
+        if not len(found):
+            continue
+        ious = box_iou(found.boxes, gt.boxes)
+        for k, label in enumerate(gt.labels):
+            best = int(ious[:, k].argmax())
+            if ious[best, k] >= 0.25:
+                copies = np.flatnonzero(found.slots == found.slots[best])
+                pairs.append((int(label), int(found.labels[copies[found.scores[copies].argmax()]])))
+    return pairs
+
+
 def main() -> None:
     """Print the oracle table, then the error table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -110,6 +128,19 @@ def main() -> None:
         medians = np.median(rows[:, 1:5], axis=0)
         print(f'| {name} | {len(rows)} | {medians[0]:.2f} | {medians[1]:.2f} | {medians[2]:.1f} | '
               f'{medians[3]:.2f} | {np.mean(rows[:, 5] > 0.5):.2f} |')
+    pairs = np.array(covering_labels(ml, truth)).reshape(-1, 2)
+    print('\nTargets some box covers at IoU >= 0.25, and the class that box is given:')
+    print('| class | targets | covered | labelled right | most often labelled instead |')
+    print('|---|---|---|---|---|')
+    for c, name in enumerate(CLASSES):
+        targets = int(sum((g.labels == c).sum() for g in truth))
+        mine = pairs[pairs[:, 0] == c]
+        if not targets:
+            continue
+        wrong = mine[mine[:, 1] != c, 1]
+        instead = CLASSES[np.bincount(wrong).argmax()] if len(wrong) else '-'
+        right = f'{np.mean(mine[:, 1] == c):.2f}' if len(mine) else '-'
+        print(f'| {name} | {targets} | {len(mine) / targets:.2f} | {right} | {instead} |')
 
 
 if __name__ == '__main__':
