@@ -1,0 +1,63 @@
+"""Validation mAP of one checkpoint with the NMS IoU threshold set to several values.
+
+The decoder suppresses boxes class-agnostically on their axis-aligned hulls at IoU 0.1, as the
+official evaluation does. A chair pushed under a desk, or a lamp on a nightstand, could lose its
+box to its neighbour's that way; this decodes the same encodings with other thresholds and scores
+them on the S1 validation part, and first checks that the ground truth itself survives each one.
+
+    OMP_NUM_THREADS=1 .venv/bin/python bench/nms_variants.py --data data/generated/v1
+"""
+
+import argparse
+from dataclasses import replace
+
+import numpy as np
+import torch
+
+from p2r_ros import metrics
+from p2r_ros.data import open_dataset
+from p2r_ros.evaluation import _batches, evaluation_examples, ground_truth
+from p2r_ros.geometry import nms
+from p2r_ros.model import decode_boxes
+from p2r_ros.predictor import Predictor
+
+THRESHOLDS = (0.1, 0.15, 0.25, 0.35, 0.5)
+
+
+def main() -> None:
+    """Print the ground truth's own mAP after NMS, then the model's at each threshold."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--data', required=True)
+    parser.add_argument('--checkpoint', default=None, help='default: the shipped weights')
+    parser.add_argument('--split', default='s1/val')
+    args = parser.parse_args()
+    predictor = Predictor.load(args.checkpoint)
+    part = open_dataset(args.data, args.split)
+    examples = evaluation_examples([part[k] for k in range(len(part))], predictor.num_frames)
+    truth = ground_truth(examples)
+    rng = np.random.default_rng(0)
+    print(f'{len(examples)} sequences of {args.split}')
+    print('| NMS IoU | ground truth through NMS, mAP@0.5 | model mAP@0.25 | model mAP@0.5 |')
+    print('|---|---|---|---|')
+    outputs = []
+    with torch.no_grad():
+        for batch in _batches(examples, 16, predictor.device):
+            enc = predictor.network.encode(batch['joints'], batch['mask'])
+            outputs.append((predictor.network.decode_ml(enc), enc.root))
+    for threshold in THRESHOLDS:
+        kept = []
+        for gt in truth:
+            scores = rng.random(len(gt.boxes))
+            keep = nms(gt.boxes, scores, threshold, oriented=False)
+            kept.append(metrics.Detections(gt.boxes[keep], gt.labels[keep], scores[keep]))
+        oracle = metrics.average_precision(kept, truth, 0.5).mean_ap
+        config = replace(predictor.decode_config, nms_iou=threshold)
+        found = [metrics.Detections(d.boxes, d.labels, d.scores)
+                 for out, root in outputs for d in decode_boxes(out, root, config, mode='evaluate')]
+        result = metrics.evaluate(found, truth)
+        print(f'| {threshold:g} | {100 * oracle:.1f} | {100 * result[0.25].mean_ap:.1f} | '
+              f'{100 * result[0.5].mean_ap:.1f} |', flush=True)
+
+
+if __name__ == '__main__':
+    main()
