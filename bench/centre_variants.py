@@ -9,30 +9,21 @@ is where the choice was made (the test part only reports it).
     OMP_NUM_THREADS=1 .venv/bin/python bench/centre_variants.py --data data/generated/v1
 """
 
-import argparse
 from dataclasses import replace
 
 import torch
+from validation_part import load_validation
 
 from p2r_ros import metrics
-from p2r_ros.data import open_dataset
-from p2r_ros.evaluation import _batches, evaluation_examples, ground_truth
+from p2r_ros.evaluation import _batches, ground_truth
 from p2r_ros.model import decode_boxes
 from p2r_ros.model.p2rnet import _gather, ball_centroids, ball_query
-from p2r_ros.predictor import Predictor
 
 
 def main() -> None:
     """Print mAP@0.25 and mAP@0.5 of each definition."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--data', required=True)
-    parser.add_argument('--checkpoint', default=None, help='default: the shipped weights')
-    parser.add_argument('--split', default='s1/val')
-    args = parser.parse_args()
-    predictor = Predictor.load(args.checkpoint)
+    args, predictor, examples = load_validation(__doc__.splitlines()[0])
     network, radius = predictor.network, predictor.network.config.cluster_radius
-    part = open_dataset(args.data, args.split)
-    examples = evaluation_examples([part[k] for k in range(len(part))], predictor.num_frames)
     found: dict[str, list] = {}
     with torch.no_grad():
         for batch in _batches(examples, 16, predictor.device):

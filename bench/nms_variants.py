@@ -8,32 +8,23 @@ them on the S1 validation part, and first checks that the ground truth itself su
     OMP_NUM_THREADS=1 .venv/bin/python bench/nms_variants.py --data data/generated/v1
 """
 
-import argparse
 from dataclasses import replace
 
 import numpy as np
 import torch
+from validation_part import load_validation
 
 from p2r_ros import metrics
-from p2r_ros.data import open_dataset
-from p2r_ros.evaluation import _batches, evaluation_examples, ground_truth
+from p2r_ros.evaluation import _batches, ground_truth
 from p2r_ros.geometry import nms
 from p2r_ros.model import decode_boxes
-from p2r_ros.predictor import Predictor
 
 THRESHOLDS = (0.1, 0.15, 0.25, 0.35, 0.5)
 
 
 def main() -> None:
     """Print the ground truth's own mAP after NMS, then the model's at each threshold."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--data', required=True)
-    parser.add_argument('--checkpoint', default=None, help='default: the shipped weights')
-    parser.add_argument('--split', default='s1/val')
-    args = parser.parse_args()
-    predictor = Predictor.load(args.checkpoint)
-    part = open_dataset(args.data, args.split)
-    examples = evaluation_examples([part[k] for k in range(len(part))], predictor.num_frames)
+    args, predictor, examples = load_validation(__doc__.splitlines()[0])
     truth = ground_truth(examples)
     rng = np.random.default_rng(0)
     print(f'{len(examples)} sequences of {args.split}')
