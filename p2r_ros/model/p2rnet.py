@@ -530,8 +530,8 @@ def _gate_counts(pi: torch.Tensor, draws: int, gate: torch.Tensor) -> torch.Tens
     gates = gate.movedim(0, -1).reshape(-1, n).contiguous()
     head = min(_HEAD_TERMS, draws)
     count = torch.searchsorted(_binomial_cdf(flat, draws, head), gates, right=True)
-    beyond = torch.nonzero((count == head).any(-1))[:, 0] if head < draws else count[:0, 0]
-    if len(beyond):
+    if head < draws:  # else the head is the whole CDF, and a count of `head` is all the draws
+        beyond = torch.nonzero((count == head).any(-1))[:, 0]
         count[beyond] = torch.searchsorted(_binomial_cdf(flat[beyond], draws), gates[beyond], right=True)
     return count.view(*pi.shape, n).movedim(-1, 0)
 
