@@ -44,6 +44,8 @@ loss:
   far_threshold: 0.6        # m
   negative_weight: 0.1
   positive_weight: 0.9
+  interaction_votes: true   # a seed in an interaction votes for its object, not the nearest box
+  class_balance: 0.5        # class weights (count / mean)^-0.5: rare classes count more
 decode:
   min_size: 0.01            # m
   max_size: 10.0            # m

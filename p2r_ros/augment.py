@@ -13,7 +13,7 @@ import numpy as np
 from p2r_ros.classes import CLASS_INDEX
 from p2r_ros.data import Sample
 from p2r_ros.geometry import CENTER, YAW, wrap_angle
-from p2r_ros.preprocess import model_input
+from p2r_ros.preprocess import frame_picks, model_input
 from p2r_ros.skeleton import JOINT_NAMES, NUM_JOINTS, ROOT
 
 MAX_GT_BOXES = 10
@@ -59,7 +59,9 @@ def _rotate_z(points: np.ndarray, angle: float) -> np.ndarray:
 
 def make_example(sample: Sample, num_frames: int, config: AugmentConfig,
                  rng: np.random.Generator) -> dict[str, np.ndarray]:
-    """One training example: model-frame joints (T, 22, 3), mask (T, 22) and padded GT boxes."""
+    """One training example: model-frame joints (T, 22, 3), mask (T, 22), padded GT boxes and,
+    per model frame, the GT row of the target being interacted with (T,), -1 for none.
+    """
     joints = sample.joints.astype(np.float64)
     times = np.arange(len(joints)) / sample.fps
     active = sample.active_item
@@ -77,7 +79,7 @@ def make_example(sample: Sample, num_frames: int, config: AugmentConfig,
     if fraction < 1.0:  # a slower source: keep an evenly spaced subset of frames
         count = max(2, int(round(len(joints) * fraction)))
         picked = np.unique(np.round(np.linspace(0, len(joints) - 1, count)).astype(int))
-        joints, times = joints[picked], times[picked]
+        joints, times, active = joints[picked], times[picked], active[picked]
     if config.time_jitter > 0:  # stamps carry jitter: the poses were taken at other times
         period = np.median(np.diff(times))
         jittered = times + rng.normal(0, config.time_jitter * period, len(times))
@@ -111,12 +113,17 @@ def make_example(sample: Sample, num_frames: int, config: AugmentConfig,
     given = config.floor_error_m > 0 and rng.random() < 0.5
     floor = rng.normal(0.0, config.floor_error_m) if given else None
     model_joints, model_mask, offset = model_input(joints, mask, times, num_frames, floor=floor)
+    # The generator knows which target each frame interacts with; training votes use it.
+    rows = np.full(len(sample.furniture_boxes) + 1, -1, dtype=np.int64)  # index -1: no item
+    rows[sample.target_items[targets]] = np.arange(len(targets))
+    interaction = rows[active[frame_picks(times, num_frames)]]
     shift = np.zeros(3)
     shift[:2] = rng.uniform(-config.shift_m, config.shift_m, 2)
     boxes[:, CENTER] += shift - offset
     return {
         'joints': (model_joints + shift).astype(np.float32),
         'mask': model_mask,
+        'interaction': interaction,
         **pad_ground_truth(boxes, labels),
     }
 

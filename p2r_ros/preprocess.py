@@ -76,6 +76,17 @@ def window_offset(joints: np.ndarray, floor: float | None = None) -> np.ndarray:
     return np.array([centre[0], centre[1], estimate_floor(joints) if floor is None else floor])
 
 
+def frame_picks(times_s: np.ndarray, num_frames: int) -> np.ndarray:
+    """(num_frames,) index of the stored frame each resampled frame takes its per-frame labels from
+    (its joint mask, or in training the object being interacted with): the nearest in time, the
+    earlier on a tie, so that resampling at the stored rate gives every frame its own labels.
+    """
+    uniform = np.linspace(times_s[0], times_s[-1], num_frames)
+    after = np.clip(np.searchsorted(times_s, uniform), 1, len(times_s) - 1)  # >= 2 frames
+    before = after - 1
+    return np.where(uniform - times_s[before] <= times_s[after] - uniform, before, after)
+
+
 def model_input(
     joints: np.ndarray, mask: np.ndarray, times_s: np.ndarray, num_frames: int,
     floor: float | None = None,
@@ -86,7 +97,5 @@ def model_input(
     # every stored frame (a 2-minute window's 0.3 ms).
     filled = joints if mask.all() else fill_missing(joints, mask)
     resampled = resample_uniform(filled, times_s, num_frames)
-    nearest = np.clip(np.searchsorted(times_s, np.linspace(times_s[0], times_s[-1], num_frames)),
-                      0, len(times_s) - 1)
     offset = window_offset(resampled, floor)
-    return (resampled - offset).astype(np.float32), mask[nearest], offset
+    return (resampled - offset).astype(np.float32), mask[frame_picks(times_s, num_frames)], offset

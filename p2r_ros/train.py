@@ -22,6 +22,7 @@ from tqdm import tqdm
 
 from p2r_ros.augment import AugmentConfig, make_example
 from p2r_ros.checkpoint import OPTIMIZER_PREFIX, load_checkpoint, model_tensors, save_checkpoint
+from p2r_ros.classes import CLASS_INDEX, NUM_CLASSES
 from p2r_ros.data import MANIFEST, Sample, open_dataset
 from p2r_ros.evaluation import detect, evaluation_examples, ground_truth, score
 from p2r_ros.files import atomic_output, sha256_file
@@ -35,6 +36,7 @@ from p2r_ros.model import (
     compute_loss,
     count_parameters,
 )
+from p2r_ros.model.loss import class_weights
 from p2r_ros.viz import plot_history
 
 
@@ -163,6 +165,10 @@ def train(data: str | Path, preset: str, out: str | Path, split_level: str = 's1
                                                      last_epoch=start_epoch - 1)
     trained = torch.nn.parallel.DistributedDataParallel(model) if world > 1 else model
 
+    target_counts = np.zeros(NUM_CLASSES, dtype=np.int64)
+    for sample in train_samples:
+        np.add.at(target_counts, [CLASS_INDEX[label] for label in sample.target_labels], 1)
+    label_weights = class_weights(target_counts, loss_config.class_balance).to(device)
     examples = ExampleSet(train_samples, model_config.num_frames, AugmentConfig(), seed)
     sampler = DistributedSampler(examples, world, rank, seed=seed) if world > 1 else None
     val_examples = evaluation_examples(val_samples, model_config.num_frames)
@@ -185,7 +191,8 @@ def train(data: str | Path, preset: str, out: str | Path, split_level: str = 's1
             batch = {k: v.to(device) for k, v in batch.items()}
             enc, outputs = trained(batch['joints'], batch['mask'])
             losses = compute_loss(enc, outputs, batch['boxes'], batch['labels'], batch['box_mask'],
-                                  loss_config)
+                                  loss_config, batch['interaction'] if loss_config.interaction_votes
+                                  else None, label_weights)
             optimizer.zero_grad(set_to_none=True)
             losses['total'].backward()
             optimizer.step()

@@ -65,6 +65,31 @@ def test_rotation_mirroring_and_shift_keep_the_person_box_geometry():
                                    np.sort(before.reshape(-1, 2, 8), -1), atol=1e-4)
 
 
+def test_interaction_names_the_gt_row_of_each_frames_active_target():
+    example = make_example(walking_sample(), FRAMES, AugmentConfig.none(), np.random.default_rng(0))
+    expected = np.full(FRAMES, -1)
+    expected[20:30], expected[70:80] = 0, 1  # furniture item 2 is GT row 0 (the chair), 0 row 1
+    assert example['interaction'].dtype == np.int64
+    np.testing.assert_array_equal(example['interaction'], expected)
+
+
+def test_interaction_follows_crops_and_lower_rates():
+    sample = walking_sample()
+    config = AugmentConfig(crop_p=1.0, min_crop=0.1, rate_range=(0.3, 1.0))
+    for seed in range(30):
+        example = make_example(sample, 40, config, np.random.default_rng(seed))
+        rows = example['interaction']
+        assert rows.shape == (40,)
+        named = np.unique(rows[rows >= 0])
+        # Every named row is a real GT box, and every GT box of the window is named somewhere
+        # unless the resampling fell between its frames.
+        assert example['box_mask'][named].all()
+        assert set(named.tolist()) <= set(range(int(example['box_mask'].sum())))
+        for row in named:
+            frames = np.flatnonzero(rows == row)
+            assert frames.max() - frames.min() + 1 == len(frames)  # one unbroken interaction
+
+
 def test_a_crop_keeps_only_the_targets_used_inside_it():
     sample = walking_sample()
     config = AugmentConfig(crop_p=1.0, min_crop=0.1)

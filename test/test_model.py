@@ -11,6 +11,7 @@ import torch
 from p2r_ros.classes import CLASS_INDEX, NUM_CLASSES
 from p2r_ros.geometry import distance_to_boxes, yaw_rotation
 from p2r_ros.model import (
+    LOSS_TERMS,
     BoxOutputs,
     DecodeConfig,
     LossConfig,
@@ -21,7 +22,7 @@ from p2r_ros.model import (
     decode_boxes,
     fold_batch_norms,
 )
-from p2r_ros.model.loss import check_targets, point_box_distance, vote_targets
+from p2r_ros.model.loss import check_targets, class_weights, point_box_distance, vote_targets
 from p2r_ros.model.p2rnet import (
     GraphTemporalBlock,
     MixtureDecoder,
@@ -487,6 +488,68 @@ def test_vote_targets_hand_made():
     target, has = vote_targets(skeleton, boxes, mask, 1.0)
     assert has.tolist() == [[True, False, True]]
     assert target[0, 0].tolist() == a[:3] and target[0, 2].tolist() == b[:3]
+
+
+def test_an_interacting_seed_votes_for_its_object_not_the_nearest():
+    counter = [0.0, 0.0, 0.45, 1.2, 0.6, 0.9, 0.0]
+    microwave = [0.2, 0.0, 1.05, 0.4, 0.35, 0.3, 0.0]  # on the counter
+    boxes = torch.tensor([[counter, microwave]], dtype=torch.float64)
+    mask = torch.tensor([[True, True]])
+    skeleton = torch.zeros(1, 3, 22, 3, dtype=torch.float64)
+    skeleton[0, :] = torch.tensor([0.0, -0.35, 0.9])  # touching the counter's front
+    skeleton[0, 2] = torch.tensor([3.0, 0.0, 0.9])  # 2.4 m from both
+    interaction = torch.tensor([[1, -1, 1]])
+    target, has = vote_targets(skeleton, boxes, mask, 1.0)
+    assert has.tolist() == [[True, True, False]] and target[0, 0].tolist() == counter[:3]
+    target, has = vote_targets(skeleton, boxes, mask, 1.0, interaction)
+    assert has.tolist() == [[True, True, True]]
+    assert [t.tolist() for t in target[0]] == [microwave[:3], counter[:3], microwave[:3]]
+
+
+def test_compute_loss_rejects_an_interaction_with_a_padded_row(small):
+    small.train()
+    config = LossConfig.from_preset('small')
+    joints, boxes, labels, mask = synthetic_batch(small.config.num_frames, count=2)
+    enc, out = small(joints)
+    frames = small.config.num_frames
+    inside = torch.full((2, frames), -1)
+    inside[:, : frames // 2] = 0
+    compute_loss(enc, out, boxes, labels, mask, config, inside)
+    for row in (mask.shape[1], mask.shape[1] + 5):
+        with pytest.raises(ValueError, match='no real box'):
+            compute_loss(enc, out, boxes, labels, mask, config, torch.full((2, frames), row))
+    with pytest.raises(ValueError, match=r'shape \(2, '):
+        compute_loss(enc, out, boxes, labels, mask, config, inside[:, 1:])
+
+
+def test_class_weights_favour_rare_classes_and_keep_the_loss_scale():
+    counts = np.full(NUM_CLASSES, 100)
+    counts[CLASS_INDEX['cabinet']], counts[CLASS_INDEX['fridge']] = 1000, 10
+    weights = class_weights(counts, 0.5)
+    assert weights.shape == (NUM_CLASSES,)
+    assert float((weights.double() * torch.tensor(counts)).sum()) == pytest.approx(counts.sum())
+    # (count / mean)^-0.5: a class 100x rarer than another weighs 10x more.
+    assert float(weights[CLASS_INDEX['fridge']] / weights[CLASS_INDEX['cabinet']]) \
+        == pytest.approx(10.0)
+    assert torch.allclose(class_weights(counts, 0.0), torch.ones(NUM_CLASSES))
+    for bad in (np.zeros(NUM_CLASSES), np.ones(NUM_CLASSES - 1), -counts):
+        with pytest.raises(ValueError, match='target counts'):
+            class_weights(bad, 0.5)
+    with pytest.raises(ValueError, match='balance'):
+        class_weights(counts, -1.0)
+
+
+def test_class_weights_change_only_the_classification_term(small):
+    small.train()
+    config = LossConfig.from_preset('small')
+    joints, boxes, labels, mask = synthetic_batch(small.config.num_frames, count=2)
+    enc, out = small(joints)
+    plain = compute_loss(enc, out, boxes, labels, mask, config)
+    weights = torch.full((NUM_CLASSES,), 2.0)
+    doubled = compute_loss(enc, out, boxes, labels, mask, config, label_weights=weights)
+    for term in LOSS_TERMS:
+        scale = 2.0 if term == 'class' else 1.0
+        assert torch.allclose(doubled[term], plain[term] * scale, rtol=1e-5), term
 
 
 def _losses(model, joints, boxes, labels, mask, config):

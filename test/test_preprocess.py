@@ -5,6 +5,7 @@ from p2r_ros.preprocess import (
     FOOT_JOINT_FLOOR_HEIGHT,
     estimate_floor,
     fill_missing,
+    frame_picks,
     model_input,
     resample_uniform,
 )
@@ -93,3 +94,11 @@ def test_bad_windows_are_named(bad, message):
     args.update(bad)
     with pytest.raises(ValueError, match=message):
         model_input(args['joints'], args['mask'], args['times'], 8)
+
+
+def test_frame_picks_take_the_nearest_stored_frame():
+    times = np.array([0.0, 0.1, 0.15, 0.9, 1.0])
+    # Uniform times 0, 0.25, 0.5, 0.75, 1.0: 0.5 is nearer 0.15 than 0.9; 0.75 nearer 0.9.
+    np.testing.assert_array_equal(frame_picks(times, 5), [0, 2, 2, 3, 4])
+    stored = np.arange(100) / 30.0  # resampled at the stored rate: every frame its own
+    np.testing.assert_array_equal(frame_picks(stored, 100), np.arange(100))

@@ -7,6 +7,7 @@ their gradients can reach a loss. The terms follow VoteNet / the official code (
 its bug fixed that let zero-padded "boxes" at the origin match predicted centres (§8.2, 1).
 """
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -39,11 +40,14 @@ class LossConfig(PresetSection):
     far_threshold: float  # beyond this: negative; in between: ignored
     negative_weight: float  # objectness cross-entropy class weights
     positive_weight: float
+    interaction_votes: bool  # seeds in an interaction vote for its object (vote_targets)
+    class_balance: float  # exponent of the classification weights (class_weights), 0: none
 
     def __post_init__(self) -> None:
         """Reject negative weights and thresholds out of order, naming the field."""
         for name in ('vote_weight', 'objectness_weight', 'center_weight', 'size_weight',
-                     'heading_weight', 'class_weight', 'negative_weight', 'positive_weight'):
+                     'heading_weight', 'class_weight', 'negative_weight', 'positive_weight',
+                     'class_balance'):
             if getattr(self, name) < 0.0:
                 raise ValueError(f'LossConfig.{name} must be >= 0, got {getattr(self, name)}')
         if self.vote_distance <= 0.0:
@@ -112,18 +116,27 @@ def point_box_distance(points: torch.Tensor, boxes: torch.Tensor) -> torch.Tenso
 
 
 def vote_targets(seed_skeleton: torch.Tensor, boxes: torch.Tensor, mask: torch.Tensor,
-                 max_distance: float) -> tuple[torch.Tensor, torch.Tensor]:
-    """Each seed's vote target: the centre of the nearest real box within max_distance of any
-    joint of the seed frame's skeleton; (targets (B, M, 3), has_target (B, M) bool).
+                 max_distance: float, seed_interaction: torch.Tensor | None = None,
+                 ) -> tuple[torch.Tensor, torch.Tensor]:
+    """Each seed's vote target; (targets (B, M, 3), has_target (B, M) bool).
 
-    Nearness is the distance from the skeleton (its closest joint) to the solid box, so a hand
-    on a cabinet or a body on a sofa counts as touching whatever the box size.
+    A seed whose frame is part of an interaction (seed_interaction (B, M): a real GT row, -1 for
+    none) votes for that object. Any other seed votes for the nearest real box within
+    max_distance of its skeleton. Nearness is the distance from the skeleton (its closest joint)
+    to the solid box, so a hand on a cabinet or a body on a sofa counts as touching whatever the
+    box size; but it also hands a microwave's or a faucet's seeds to the counter they stand on,
+    which is what the interaction label corrects.
     """
     distance = point_box_distance(seed_skeleton, boxes).amin(dim=2)  # (B, M, K)
     distance = distance.masked_fill(~mask[:, None], torch.inf)
     nearest, index = distance.min(dim=-1)
+    has_target = nearest <= max_distance
+    if seed_interaction is not None:
+        interacting = seed_interaction >= 0
+        index = torch.where(interacting, seed_interaction, index)
+        has_target = has_target | interacting
     centres = boxes[:, :, :3].gather(1, index[..., None].expand(-1, -1, 3))
-    return centres, nearest <= max_distance
+    return centres, has_target
 
 
 def assign_proposals(proposal_xyz: torch.Tensor, centres: torch.Tensor, mask: torch.Tensor,
@@ -150,10 +163,32 @@ def _huber(error: torch.Tensor) -> torch.Tensor:
     return F.huber_loss(error, torch.zeros_like(error), reduction='none', delta=1.0).mean(-1)
 
 
+def class_weights(target_counts: Sequence[int], balance: float) -> torch.Tensor:
+    """(NUM_CLASSES,) classification weights from the training set's targets per class.
+
+    Weight (count / mean count) ** -balance, scaled so that the average weight over the training
+    targets is 1: the loss keeps its size, and a rare class (a fridge, 10x rarer than a cabinet)
+    counts more. balance 0 gives all ones, the plain cross-entropy.
+    """
+    counts = torch.as_tensor(target_counts, dtype=torch.float64)
+    if counts.shape != (NUM_CLASSES,) or (counts < 0).any() or counts.sum() <= 0:
+        raise ValueError(f'need {NUM_CLASSES} non-negative target counts with a positive sum, '
+                         f'got {counts.tolist()}')
+    if balance < 0:
+        raise ValueError(f'class balance must be >= 0, got {balance}')
+    weights = (counts.clamp(min=1.0) / counts.mean()) ** -balance
+    return (weights * counts.sum() / (weights * counts).sum()).float()
+
+
 def compute_loss(enc: Encoding, out: BoxOutputs, gt_boxes: torch.Tensor,
-                 gt_labels: torch.Tensor, gt_mask: torch.Tensor,
-                 config: LossConfig) -> dict[str, torch.Tensor]:
+                 gt_labels: torch.Tensor, gt_mask: torch.Tensor, config: LossConfig,
+                 interaction: torch.Tensor | None = None,
+                 label_weights: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
     """The weighted P2R-Net loss of one batch: LOSS_TERMS, 'total' and the DIAGNOSTICS.
+
+    interaction (B, T): per input frame, the GT row being interacted with or -1 (make_example's
+    'interaction'); with it, those frames' seeds vote for that object (vote_targets).
+    label_weights (NUM_CLASSES,): class_weights for the classification term.
 
     Every term is a mean over the batch's relevant items (seeds with a target, labelled
     proposals, positives, real GT boxes), 0 when there are none, so a batch without any GT
@@ -166,7 +201,18 @@ def compute_loss(enc: Encoding, out: BoxOutputs, gt_boxes: torch.Tensor,
     boxes = boxes.to(enc.vote_xyz.dtype)
     centres = boxes[:, :, :3]
 
-    target, has_target = vote_targets(enc.seed_skeleton, boxes, mask, config.vote_distance)
+    seed_interaction = None
+    if interaction is not None:
+        if interaction.shape != enc.root.shape[:2]:
+            raise ValueError(f'interaction must have shape {tuple(enc.root.shape[:2])} (B, T), '
+                             f'got {tuple(interaction.shape)}')
+        seed_interaction = interaction.long().gather(1, enc.seed_index)
+        row = seed_interaction.clamp(0, mask.shape[1] - 1)
+        named = seed_interaction >= 0
+        if ((seed_interaction != row) & named).any() or (named & ~mask.gather(1, row)).any():
+            raise ValueError('interaction names a ground-truth row that holds no real box')
+    target, has_target = vote_targets(enc.seed_skeleton, boxes, mask, config.vote_distance,
+                                      seed_interaction)
     vote = _masked_mean(_huber(enc.vote_xyz - target), has_target)
 
     assignment, positive, negative = assign_proposals(
@@ -191,7 +237,7 @@ def compute_loss(enc: Encoding, out: BoxOutputs, gt_boxes: torch.Tensor,
     heading = _masked_mean(_huber(out.heading - assigned(torch.cat([yaw.sin(), yaw.cos()], -1))),
                            positive)
     class_ce = F.cross_entropy(out.class_logits.flatten(0, 1), labels.gather(1, assignment)
-                               .flatten(), reduction='none').view(positive.shape)
+                               .flatten(), weight=label_weights, reduction='none').view(positive.shape)
     classification = _masked_mean(class_ce, positive)
 
     terms = {'vote': vote, 'objectness': objectness, 'center': center, 'size': size,

@@ -63,7 +63,9 @@ def preset_section(name: str, section: str) -> dict:
 
 def _coerce(value: object, kind: object, where: str) -> object:
     """A YAML value as the dataclass field type `kind`, or a ValueError naming the field."""
-    if kind is int:
+    if kind is bool:
+        ok = isinstance(value, bool)
+    elif kind is int:
         ok = isinstance(value, int) and not isinstance(value, bool)
     elif kind is float:
         ok = isinstance(value, int | float) and not isinstance(value, bool)
