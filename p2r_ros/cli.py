@@ -52,7 +52,7 @@ def _train(args: argparse.Namespace) -> None:
 
     final = train(args.data, args.preset, args.out, split_level=args.split, epochs=args.epochs,
                   resume=args.resume, seed=args.seed, max_train=args.max_train,
-                  max_val=args.max_val, workers=args.workers, init=args.init,
+                  max_val=args.max_val, workers=args.workers, init=args.init, lr=args.lr,
                   progress=not args.quiet)
     print(f'trained {args.preset} to {args.out}: final validation mAP@0.5 '
           f'{final.get("val_map@0.5", float("nan")):.3f}')
@@ -283,6 +283,8 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument('--resume', action='store_true', help='continue the run in --out')
     tr.add_argument('--init', help='start from these weights (e.g. p2r_ros/weights/p2r_small)'
                                    ' with a fresh optimiser and schedule')
+    tr.add_argument('--lr', type=float, help="starting learning rate (default: the preset's); "
+                                             'e.g. a fine-tune from --init without the 1e-3 epochs')
     tr.add_argument('--seed', type=int, default=0, help='random seed')
     tr.add_argument('--max-train', type=int, help='use at most this many training sequences')
     tr.add_argument('--max-val', type=int, help='use at most this many validation sequences')

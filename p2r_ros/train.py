@@ -7,6 +7,7 @@ decay, validation mAP after every epoch on the split's own validation part, and 
 Runs on CUDA when there is one, and on several GPUs under torchrun (DDP).
 """
 
+import dataclasses
 import json
 import math
 import os
@@ -109,13 +110,19 @@ def _restore_optimizer(optimizer: torch.optim.Optimizer, tensors: dict[str, torc
 def train(data: str | Path, preset: str, out: str | Path, split_level: str = 's1',
           epochs: int | None = None, resume: bool = False, seed: int = 0,
           max_train: int | None = None, max_val: int | None = None, workers: int = 0,
-          init: str | Path | None = None, progress: bool = True) -> dict:
-    """Train a preset on a dataset split level ('s1' or 's2'); return the final history entry."""
+          init: str | Path | None = None, lr: float | None = None, progress: bool = True) -> dict:
+    """Train a preset on a dataset split level ('s1' or 's2'); return the final history entry.
+
+    lr replaces the preset's starting rate (the schedule's decays follow it), and is recorded as
+    the run's train config in every checkpoint.
+    """
     data, out = Path(data), Path(out)
     if split_level not in ('s1', 's2'):
         raise ValueError(f'split must be s1 or s2, got {split_level!r}')
     model_config = P2RNetConfig.from_preset(preset)
     train_config = TrainConfig.from_preset(preset)
+    if lr is not None:
+        train_config = dataclasses.replace(train_config, lr=lr)
     loss_config = LossConfig.from_preset(preset)
     decode_config = DecodeConfig.from_preset(preset)
     epochs = epochs or train_config.epochs

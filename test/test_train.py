@@ -95,6 +95,18 @@ def test_init_starts_from_earlier_weights_of_the_same_preset(tiny_data, tmp_path
                  '--preset', 'paper', *args]) == 1
 
 
+def test_lr_replaces_the_presets_starting_rate(tiny_data, tmp_path):
+    args = ['--data', str(tiny_data), '--epochs', '2', '--max-train', '8', '--max-val', '4',
+            '--quiet']
+    assert main(['train', '--out', str(tmp_path / 'run'), '--lr', '2e-4', *args]) == 0
+    _, meta = load_checkpoint(tmp_path / 'run' / 'last')
+    assert meta['train']['lr'] == 2e-4
+    # Two epochs of the small preset's schedule: the second after its decay (gamma 0.1).
+    assert [round(entry['lr'], 12) for entry in meta['history']] == [2e-4, 2e-5]
+    assert main(['train', '--out', str(tmp_path / 'zero'), '--lr', '0', *args]) == 1
+    assert not (tmp_path / 'zero').exists()
+
+
 def test_two_process_ddp_training_under_torchrun(tiny_data, tmp_path):
     """The multi-GPU path on CPU: torchrun, the gloo backend, a DistributedSampler per rank."""
     import json
