@@ -19,7 +19,8 @@ import numpy as np
 from shapely.geometry import Point, Polygon
 
 from p2r_ros.geometry import box_corners
-from p2r_ros.skeleton import ROOT, to_canonical, to_ros_frame
+from p2r_ros.inputs import load_trajectory
+from p2r_ros.skeleton import ROOT
 
 
 def stops(pelvis: np.ndarray, fps: float, speed: float, min_stop: float) -> list[tuple[int, int]]:
@@ -31,28 +32,29 @@ def stops(pelvis: np.ndarray, fps: float, speed: float, min_stop: float) -> list
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('joints', help='the .npy the prediction was made from')
+    parser.add_argument('joints', help='the .npy or .npz the prediction was made from')
     parser.add_argument('prediction', help="p2r predict's JSON")
     parser.add_argument('--layout', default='smpl22')
     parser.add_argument('--convention', default='ros')
-    parser.add_argument('--fps', type=float, required=True)
+    parser.add_argument('--fps', type=float, help='frame rate of a .npy input')
     parser.add_argument('--speed', type=float, default=0.15, help='m/s (default 0.15)')
     parser.add_argument('--min-stop', type=float, default=1.0, help='s (default 1)')
     args = parser.parse_args()
 
-    joints, _ = to_canonical(to_ros_frame(np.load(args.joints), args.convention), args.layout)
-    pelvis = joints[:, ROOT]
+    trajectory = load_trajectory(args.joints, args.layout, args.convention, args.fps)  # as p2r predict
+    pelvis = trajectory.joints[:, ROOT]
+    fps = 1e9 / np.median(np.diff(trajectory.timestamps_ns))
     layout = json.loads(Path(args.prediction).read_text())['ml']
     boxes = np.array([[*b['center'], *b['size'], b['yaw']] for b in layout])
     footprints = [Polygon(corners[:4, :2]) for corners in box_corners(boxes)]
     print('| stop (s) | mean pelvis (x, y) | pelvis z mean / min (m) | nearest box | to its footprint (m) '
           '| to its centre (m) |')
     print('|---|---|---|---|---|---|')
-    for first, end in stops(pelvis, args.fps, args.speed, args.min_stop):
+    for first, end in stops(pelvis, fps, args.speed, args.min_stop):
         mean = pelvis[first:end].mean(axis=0)
         distances = [Point(mean[:2]).distance(footprint) for footprint in footprints]
         k = int(np.argmin(distances))
-        print(f'| {first / args.fps:.1f}-{end / args.fps:.1f} | ({mean[0]:.2f}, {mean[1]:.2f}) '
+        print(f'| {first / fps:.1f}-{end / fps:.1f} | ({mean[0]:.2f}, {mean[1]:.2f}) '
               f'| {mean[2]:.2f} / {pelvis[first:end, 2].min():.2f} '
               f'| {layout[k]["label"]} {layout[k]["score"]:.2f} | {distances[k]:.2f} '
               f'| {np.linalg.norm(boxes[k, :2] - mean[:2]):.2f} |')
