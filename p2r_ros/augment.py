@@ -70,10 +70,9 @@ def make_example(sample: Sample, num_frames: int, config: AugmentConfig,
         start = int(rng.integers(0, len(joints) - length + 1))
         joints, times, active = (a[start:start + length] for a in (joints, times, active))
     # Ground truth: the targets the person interacts with inside this window.
-    targets = [i for i, item in enumerate(sample.target_items) if (active == item).any()]
-    boxes = sample.furniture_boxes[sample.target_items[targets]].copy()
-    labels = np.array([CLASS_INDEX[sample.furniture_labels[sample.target_items[i]]] for i in targets],
-                      dtype=np.int64)
+    items = np.array([item for item in sample.target_items if (active == item).any()], dtype=np.int64)
+    boxes = sample.furniture_boxes[items].copy()
+    labels = np.array([CLASS_INDEX[sample.furniture_labels[item]] for item in items], dtype=np.int64)
 
     fraction = rng.uniform(*config.rate_range)
     if fraction < 1.0:  # a slower source: keep an evenly spaced subset of frames
@@ -115,7 +114,7 @@ def make_example(sample: Sample, num_frames: int, config: AugmentConfig,
     model_joints, model_mask, offset = model_input(joints, mask, times, num_frames, floor=floor)
     # The generator knows which target each frame interacts with; training votes use it.
     rows = np.full(len(sample.furniture_boxes) + 1, -1, dtype=np.int64)  # index -1: no item
-    rows[sample.target_items[targets]] = np.arange(len(targets))
+    rows[items] = np.arange(len(items))
     interaction = rows[active[frame_picks(times, num_frames)]]
     shift = np.zeros(3)
     shift[:2] = rng.uniform(-config.shift_m, config.shift_m, 2)

@@ -12,6 +12,7 @@ import json
 import math
 import os
 import time
+from collections import Counter
 from dataclasses import asdict
 from pathlib import Path
 
@@ -23,7 +24,7 @@ from tqdm import tqdm
 
 from p2r_ros.augment import AugmentConfig, make_example
 from p2r_ros.checkpoint import OPTIMIZER_PREFIX, load_checkpoint, model_tensors, save_checkpoint
-from p2r_ros.classes import CLASS_INDEX, NUM_CLASSES
+from p2r_ros.classes import CLASSES
 from p2r_ros.data import MANIFEST, Sample, open_dataset
 from p2r_ros.evaluation import detect, evaluation_examples, ground_truth, score
 from p2r_ros.files import atomic_output, sha256_file
@@ -172,10 +173,8 @@ def train(data: str | Path, preset: str, out: str | Path, split_level: str = 's1
                                                      last_epoch=start_epoch - 1)
     trained = torch.nn.parallel.DistributedDataParallel(model) if world > 1 else model
 
-    target_counts = np.zeros(NUM_CLASSES, dtype=np.int64)
-    for sample in train_samples:
-        np.add.at(target_counts, [CLASS_INDEX[label] for label in sample.target_labels], 1)
-    label_weights = class_weights(target_counts, loss_config.class_balance).to(device)
+    targets = Counter(label for sample in train_samples for label in sample.target_labels)
+    label_weights = class_weights([targets[name] for name in CLASSES], loss_config.class_balance).to(device)
     examples = ExampleSet(train_samples, model_config.num_frames, AugmentConfig(), seed)
     sampler = DistributedSampler(examples, world, rank, seed=seed) if world > 1 else None
     val_examples = evaluation_examples(val_samples, model_config.num_frames)

@@ -207,9 +207,8 @@ def compute_loss(enc: Encoding, out: BoxOutputs, gt_boxes: torch.Tensor,
             raise ValueError(f'interaction must have shape {tuple(enc.root.shape[:2])} (B, T), '
                              f'got {tuple(interaction.shape)}')
         seed_interaction = interaction.long().gather(1, enc.seed_index)
-        row = seed_interaction.clamp(0, mask.shape[1] - 1)
-        named = seed_interaction >= 0
-        if ((seed_interaction != row) & named).any() or (named & ~mask.gather(1, row)).any():
+        real = mask.gather(1, seed_interaction.clamp(0, mask.shape[1] - 1))
+        if ((seed_interaction >= 0) & ((seed_interaction >= mask.shape[1]) | ~real)).any():
             raise ValueError('interaction names a ground-truth row that holds no real box')
     target, has_target = vote_targets(enc.seed_skeleton, boxes, mask, config.vote_distance,
                                       seed_interaction)
