@@ -44,7 +44,7 @@ def main() -> None:
             for name, centre in centres.items():
                 found.setdefault(name, []).extend(
                     decode_boxes(replace(out, center=centre), enc.root, predictor.decode_config,
-                                 mode='evaluate'))
+                                 'evaluate', sizes=predictor.class_sizes))
     truth = ground_truth(examples)
     print(f'{len(examples)} sequences of {args.split}')
     print('| proposal centre | mAP@0.25 | mAP@0.5 |\n|---|---|---|')

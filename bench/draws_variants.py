@@ -35,7 +35,7 @@ def main() -> None:
     for draws in args.draws:
         predictor.network.config = replace(predictor.network.config, num_draws=draws)
         ml, sampled_eval, sampled_pub = detect(predictor.network, examples, predictor.decode_config,
-                                               hypotheses=10, seed=0)
+                                               predictor.class_sizes, hypotheses=10, seed=0)
         report = score(ml, truth, sampled_eval, sampled_pub)
         print(f'| {draws} | {100 * report["map@0.5"]:.1f} | {100 * report["mmd_best_of_n@0.5"]:.1f} | '
               f'{100 * report["mmd@0.5"]:.1f} | {report["tmd"]:.2f} |', flush=True)

@@ -16,6 +16,7 @@ import argparse
 
 import numpy as np
 import torch
+from validation_part import training_class_sizes
 
 from p2r_ros import metrics
 from p2r_ros.classes import CLASSES
@@ -23,19 +24,6 @@ from p2r_ros.data import open_dataset
 from p2r_ros.evaluation import detect, evaluation_examples, ground_truth
 from p2r_ros.geometry import box_iou, wrap_angle
 from p2r_ros.predictor import Predictor
-
-CLASS_ID = {name: i for i, name in enumerate(CLASSES)}
-
-
-def median_log_sizes(data: str, every: int) -> np.ndarray:
-    """(classes, 3) median log size of the training targets of each class."""
-    train = open_dataset(data, 's1/train')
-    logs: list[list[np.ndarray]] = [[] for _ in CLASSES]
-    for k in range(0, len(train), every):
-        sample = train[k]
-        for box, label in zip(sample.target_boxes, sample.target_labels, strict=True):
-            logs[CLASS_ID[label]].append(np.log(box[3:6]))
-    return np.array([np.median(rows, axis=0) for rows in logs])
 
 
 def oracle_map(truth: list[metrics.GroundTruth], log_sizes: np.ndarray, jitter_m: float,
@@ -98,11 +86,13 @@ def main() -> None:
     parser.add_argument('--every', type=int, default=1, help='use every k-th test sequence')
     args = parser.parse_args()
     predictor = Predictor.load(args.checkpoint)
+    if predictor.class_sizes is None:  # a checkpoint from before session 8
+        predictor.class_sizes = training_class_sizes(args.data)
     test = open_dataset(args.data, 's1/test')
     samples = [test[k] for k in range(0, len(test), args.every)]
     examples = evaluation_examples(samples, predictor.num_frames)
     truth = ground_truth(examples)
-    log_sizes = median_log_sizes(args.data, every=5)
+    log_sizes = np.log(predictor.class_sizes)
     print(f'{len(samples)} S1 test sequences, {sum(len(g.labels) for g in truth)} targets')
     print('| oracle layout | mAP@0.5 |\n|---|---|')
     for jitter in (0.0, 0.05, 0.1, 0.15):
@@ -114,7 +104,7 @@ def main() -> None:
             print(f'| true yaw, {size}, centre noise {100 * jitter:.0f} cm per axis | '
                   f'{100 * result.mean_ap:.1f} |')
     with torch.no_grad():
-        ml, _, _ = detect(predictor.network, examples, predictor.decode_config)
+        ml, _, _ = detect(predictor.network, examples, predictor.decode_config, predictor.class_sizes)
     errors = nearest_errors(ml, truth)
     found = np.isfinite(errors[:, 1])
     print(f'\n{found.mean():.0%} of targets have a box listed under their class; the nearest, medians:')

@@ -44,7 +44,8 @@ def main() -> None:
         oracle = metrics.average_precision(kept, truth, 0.5).mean_ap
         config = replace(predictor.decode_config, nms_iou=threshold)
         found = [metrics.Detections(d.boxes, d.labels, d.scores)
-                 for out, root in outputs for d in decode_boxes(out, root, config, mode='evaluate')]
+                 for out, root in outputs
+                 for d in decode_boxes(out, root, config, 'evaluate', sizes=predictor.class_sizes)]
         result = metrics.evaluate(found, truth)
         print(f'| {threshold:g} | {100 * oracle:.1f} | {100 * result[0.25].mean_ap:.1f} | '
               f'{100 * result[0.5].mean_ap:.1f} |', flush=True)

@@ -12,6 +12,15 @@ CLASSES: tuple[str, ...] = (
 NUM_CLASSES: int = len(CLASSES)
 CLASS_INDEX: dict[str, int] = {name: i for i, name in enumerate(CLASSES)}
 
+# The classes whose objects stand on the floor: always in the generator's rooms (which put
+# faucets, microwaves and monitors on other furniture, and lamps and computers on either), and
+# almost always in homes. Decoding sets a box of these classes down on the floor when its bottom
+# is near it (DecodeConfig.floor_gap), which the network alone gets wrong by ~10 cm.
+FLOOR_CLASSES: frozenset[str] = frozenset({
+    'bed', 'bench', 'bookshelf', 'cabinet', 'chair', 'desk', 'dishwasher', 'fridge',
+    'nightstand', 'sofa', 'stove', 'toilet',
+})
+
 
 def class_index(name: str) -> int:
     """Id of a class name; a ValueError names the unknown class."""

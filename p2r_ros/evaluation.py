@@ -32,11 +32,13 @@ def _batches(examples: list[dict], batch_size: int, device: torch.device):
 
 
 @torch.no_grad()
-def detect(model: P2RNet, examples: list[dict], decode_config: DecodeConfig, batch_size: int = 16,
-           hypotheses: int = 0, seed: int = 0, progress: bool = False,
+def detect(model: P2RNet, examples: list[dict], decode_config: DecodeConfig,
+           sizes: np.ndarray | None = None, batch_size: int = 16, hypotheses: int = 0,
+           seed: int = 0, progress: bool = False,
            ) -> tuple[list[Detections], list[list[Detections]], list[list[Detections]]]:
     """Evaluation-mode detections of the ML layout; per hypothesis, evaluation-mode and
-    published (objectness > t_o) detections of the sampled layouts.
+    published (objectness > t_o) detections of the sampled layouts. sizes: the class_sizes of the
+    weights' training data (decode_boxes).
     """
     model.eval()
     device = next(model.parameters()).device
@@ -48,11 +50,11 @@ def detect(model: P2RNet, examples: list[dict], decode_config: DecodeConfig, bat
     for batch in tqdm(_batches(examples, batch_size, device), total=total, disable=not progress,
                       desc='evaluate', leave=False):
         enc = model.encode(batch['joints'], batch['mask'])
-        ml.extend(decode_boxes(model.decode_ml(enc), enc.root, decode_config, mode='evaluate'))
+        ml.extend(decode_boxes(model.decode_ml(enc), enc.root, decode_config, 'evaluate', sizes=sizes))
         if hypotheses:
             for h, out in enumerate(model.decode_samples(enc, hypotheses, generator)):
-                sampled_eval[h].extend(decode_boxes(out, enc.root, decode_config, mode='evaluate'))
-                sampled_pub[h].extend(decode_boxes(out, enc.root, decode_config, mode='publish'))
+                sampled_eval[h].extend(decode_boxes(out, enc.root, decode_config, 'evaluate', sizes=sizes))
+                sampled_pub[h].extend(decode_boxes(out, enc.root, decode_config, 'publish', sizes=sizes))
     return ml, sampled_eval, sampled_pub
 
 

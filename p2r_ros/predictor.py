@@ -23,6 +23,7 @@ from p2r_ros.model import (
     decode_boxes,
     fold_batch_norms,
     passing_objectness,
+    sizes_from_json,
 )
 from p2r_ros.preprocess import model_input
 from p2r_ros.trajectory import Trajectory
@@ -35,11 +36,14 @@ class Predictor:
     """A P2R-Net with its decoding settings, ready for inference on one device."""
 
     def __init__(self, model: P2RNet, decode_config: DecodeConfig, meta: dict | None = None) -> None:
+        """meta: the checkpoint's JSON; its data's class_sizes, if any, are what boxes are fitted to."""
         self.model = model.eval()  # as trained: what checkpoints hold
         self.network = fold_batch_norms(self.model)  # the same function, faster: what inference runs
         self.decode_config = decode_config
         self.meta = meta or {}
         self.device = next(model.parameters()).device
+        sizes = self.meta.get('data', {}).get('class_sizes')
+        self.class_sizes = None if sizes is None else sizes_from_json(sizes)
 
     @classmethod
     def load(cls, path: str | Path | None = None, device: str = 'cpu') -> 'Predictor':
@@ -52,7 +56,12 @@ class Predictor:
         except RuntimeError as error:
             raise ValueError(f'checkpoint {path} does not fit its own config: '
                              f'{str(error).splitlines()[0]}') from None
-        return cls(model.to(device), DecodeConfig.from_mapping(meta['decode'], 'checkpoint decode'),
+        decode = meta['decode']
+        if 'preset' in meta:
+            # Decoding is post-processing, not learned: a setting newer than the checkpoint (such
+            # as floor_gap, session 8) comes from the checkpoint's preset.
+            decode = {**asdict(DecodeConfig.from_preset(meta['preset'])), **decode}
+        return cls(model.to(device), DecodeConfig.from_mapping(decode, 'checkpoint decode'),
                    {**meta, 'checkpoint': str(path)})
 
     @classmethod
@@ -93,7 +102,7 @@ class Predictor:
         """The layout of each batch row of `out`, every row a hypothesis of the one window."""
         root = enc.root.expand(len(out.labels), -1, -1)
         layouts = []
-        for found in decode_boxes(out, root, self.decode_config, mode='publish', threshold=threshold):
+        for found in decode_boxes(out, root, self.decode_config, 'publish', threshold, self.class_sizes):
             boxes = found.boxes.copy()
             boxes[:, :3] += offset
             layouts.append(Layout.from_arrays(boxes, found.labels, found.scores, traj.frame_id,

@@ -76,7 +76,8 @@ def evaluate_checkpoint(checkpoint: str | Path | None, data: str | Path, split: 
         raise ValueError(f'{data}: split {split} has no test sequences')
     examples = evaluation_examples(samples, predictor.num_frames)
     ml, sampled_eval, sampled_pub = detect(predictor.network, examples, predictor.decode_config,
-                                           hypotheses=hypotheses, seed=seed, progress=progress)
+                                           predictor.class_sizes, hypotheses=hypotheses, seed=seed,
+                                           progress=progress)
     report = score(ml, ground_truth(examples), sampled_eval, sampled_pub)
     report.update({'split': split, 'sequences': len(samples), 'hypotheses': hypotheses,
                    'checkpoint': str(checkpoint or 'shipped')})

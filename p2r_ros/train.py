@@ -35,8 +35,10 @@ from p2r_ros.model import (
     P2RNet,
     P2RNetConfig,
     TrainConfig,
+    class_sizes,
     compute_loss,
     count_parameters,
+    sizes_to_json,
 )
 from p2r_ros.model.loss import class_weights
 from p2r_ros.viz import plot_history
@@ -133,9 +135,13 @@ def train(data: str | Path, preset: str, out: str | Path, split_level: str = 's1
         raise ValueError(f'{data}: split {split_level} needs training and validation sequences')
     if out.exists() and any(out.iterdir()) and not resume:
         raise ValueError(f'{out} is not empty; pass --resume to continue the run there')
-    # What names the training data in every checkpoint; the manifest hash is read once.
-    counts = {'manifest_sha256': sha256_file(data / MANIFEST), 'train_sequences': len(train_samples),
-              'val_sequences': len(val_samples), 'init': None if init is None else str(init)}
+    # What names the training data in every checkpoint, the manifest hash read once, and the
+    # median size of its targets per class, which decoding fits boxes to (decode_boxes).
+    sizes = class_sizes(np.concatenate([s.target_boxes for s in train_samples]),
+                        np.array([CLASSES.index(n) for s in train_samples for n in s.target_labels]))
+    data_info = {'manifest_sha256': sha256_file(data / MANIFEST), 'train_sequences': len(train_samples),
+                 'val_sequences': len(val_samples), 'init': None if init is None else str(init),
+                 'class_sizes': sizes_to_json(sizes)}
     rank, world, device = _distributed()
     torch.manual_seed(seed + rank)
     out.mkdir(parents=True, exist_ok=True)
@@ -209,7 +215,7 @@ def train(data: str | Path, preset: str, out: str | Path, split_level: str = 's1
         scheduler.step()
         if rank != 0:
             continue
-        ml, _, _ = detect(model, val_examples, decode_config, progress=progress)
+        ml, _, _ = detect(model, val_examples, decode_config, sizes, progress=progress)
         val = score(ml, val_truth)
         entry = {'epoch': epoch, 'lr': lr,
                  'seconds': time.perf_counter() - began,
@@ -227,11 +233,11 @@ def train(data: str | Path, preset: str, out: str | Path, split_level: str = 's1
             best_map = val['map@0.5']
             save_checkpoint(out / 'best', model.state_dict(), checkpoint_meta(
                 preset, model_config, train_config, loss_config, decode_config, data, split_level,
-                counts, {**base, 'best_map': best_map}))
+                data_info, {**base, 'best_map': best_map}))
         opt_tensors, opt_meta = _optimizer_tensors(optimizer)
         save_checkpoint(out / 'last', {**model.state_dict(), **opt_tensors}, checkpoint_meta(
             preset, model_config, train_config, loss_config, decode_config, data, split_level,
-            counts, {**base, 'best_map': best_map, 'optimizer': opt_meta}))
+            data_info, {**base, 'best_map': best_map, 'optimizer': opt_meta}))
         with atomic_output(out / 'history.json') as tmp:
             tmp.write_text(json.dumps(history, indent=1) + '\n')
         plot_history(history, out / 'curves.png')

@@ -22,6 +22,7 @@ from p2r_ros.model import (
     decode_boxes,
     fold_batch_norms,
 )
+from p2r_ros.model.decode import class_sizes, set_on_floor, sizes_from_json, sizes_to_json, with_class_sizes
 from p2r_ros.model.loss import check_targets, class_weights, point_box_distance, vote_targets
 from p2r_ros.model.p2rnet import (
     GraphTemporalBlock,
@@ -155,6 +156,8 @@ def test_bad_configs_raise():
         dataclasses.replace(LossConfig.from_preset('small'), near_threshold=0.9)
     with pytest.raises(ValueError, match='nms_iou'):
         dataclasses.replace(DecodeConfig.from_preset('small'), nms_iou=1.5)
+    with pytest.raises(ValueError, match='floor_gap must be >= 0'):
+        dataclasses.replace(DecodeConfig.from_preset('small'), floor_gap=-0.1)
     with pytest.raises(ValueError, match='P2RNetConfig'):
         P2RNet({'num_frames': 256})
 
@@ -721,6 +724,82 @@ def test_decode_all_removed_is_empty():
         decode_boxes(out, root, config, mode='best')
     with pytest.raises(ValueError, match='root'):
         decode_boxes(out, root[0], config)
+
+
+def test_set_on_floor_moves_floor_classes_near_the_floor_only():
+    boxes = np.array([[0.0, 0.0, 0.6, 0.5, 0.5, 0.8, 0.3],  # cabinet, bottom 0.2: set down
+                      [1.0, 0.0, 1.7, 0.5, 0.4, 0.6, 0.0],  # cabinet, bottom 1.4 (on a wall): kept
+                      [2.0, 0.0, 0.2, 1.0, 0.6, 0.8, 0.0],  # bed sunk 0.2 into the floor: raised
+                      [3.0, 0.0, 1.0, 0.4, 0.3, 0.3, 0.0]])  # microwave, bottom 0.85: kept
+    labels = np.array([CLASS_INDEX[c] for c in ('cabinet', 'cabinet', 'bed', 'microwave')])
+    before = boxes.copy()
+    placed = set_on_floor(boxes, labels, 1.0)
+    np.testing.assert_array_equal(boxes, before)  # a copy
+    np.testing.assert_allclose(placed[:, 2], [0.4, 1.7, 0.4, 1.0])
+    np.testing.assert_array_equal(np.delete(placed, 2, axis=1), np.delete(before, 2, axis=1))
+    np.testing.assert_array_equal(set_on_floor(boxes, labels, 0.0), before)
+    np.testing.assert_allclose(set_on_floor(boxes, labels, 0.1)[:, 2], [0.6, 1.7, 0.2, 1.0])
+
+
+def test_class_sizes_are_per_class_medians_and_round_trip_through_json():
+    boxes = np.zeros((4, 7))
+    boxes[:, 3:6] = [[1.0, 1.0, 1.0], [2.0, 1.0, 0.5], [4.0, 3.0, 0.5], [0.4, 0.3, 0.2]]
+    labels = np.array([CLASS_INDEX[c] for c in ('bed', 'bed', 'bed', 'microwave')])
+    sizes = class_sizes(boxes, labels)
+    np.testing.assert_allclose(sizes[CLASS_INDEX['bed']], [2.0, 1.0, 0.5])
+    np.testing.assert_allclose(sizes[CLASS_INDEX['microwave']], [0.4, 0.3, 0.2])
+    assert np.isnan(np.delete(sizes, [CLASS_INDEX['bed'], CLASS_INDEX['microwave']], axis=0)).all()
+    as_json = sizes_to_json(sizes)
+    assert set(as_json) == {'bed', 'microwave'}
+    np.testing.assert_array_equal(sizes_from_json(as_json), sizes)
+    with pytest.raises(ValueError, match='unknown class'):
+        sizes_from_json({'piano': [1.0, 1.0, 1.0]})
+    with pytest.raises(ValueError, match='three positive sizes'):
+        sizes_from_json({'bed': [1.0, 0.0, 1.0]})
+
+
+def test_with_class_sizes_blends_log_sizes_towards_the_class():
+    boxes = np.array([[0.0, 0.0, 0.5, 4.0, 1.0, 1.0, 0.2],   # bed, 2x the bed median in length
+                      [1.0, 0.0, 1.0, 0.9, 0.6, 0.4, 0.0]])  # lamp: no median known
+    labels = np.array([CLASS_INDEX['bed'], CLASS_INDEX['lamp']])
+    sizes = np.full((NUM_CLASSES, 3), np.nan)
+    sizes[CLASS_INDEX['bed']] = [2.0, 1.0, 0.25]
+    fitted = with_class_sizes(boxes, labels, sizes, 0.5)
+    np.testing.assert_allclose(fitted[0, 3:6], [np.sqrt(8.0), 1.0, 0.5])  # geometric means
+    np.testing.assert_array_equal(fitted[1], boxes[1])
+    np.testing.assert_array_equal(np.delete(fitted, [3, 4, 5], axis=1), np.delete(boxes, [3, 4, 5], axis=1))
+    np.testing.assert_allclose(with_class_sizes(boxes, labels, sizes, 1.0)[0, 3:6], [2.0, 1.0, 0.25])
+    np.testing.assert_array_equal(with_class_sizes(boxes, labels, sizes, 0.0), boxes)
+    np.testing.assert_array_equal(with_class_sizes(boxes, labels, None, 0.7), boxes)
+
+
+def test_decode_fits_sizes_to_the_class_before_the_floor():
+    out, root = _hand_outputs()
+    config = DecodeConfig.from_preset('small')
+    sizes = np.full((NUM_CLASSES, 3), np.nan)
+    sizes[CLASS_INDEX['chair']] = [0.5, 0.5, 1.0]
+    [det] = decode_boxes(out, root, dataclasses.replace(config, size_prior=1.0), sizes=sizes)
+    # The chair takes its class's size, then stands on the floor with the new height.
+    np.testing.assert_allclose(det.boxes[0, 2:6], [0.5, 0.5, 0.5, 1.0])
+    [own] = decode_boxes(out, root, config)  # no sizes: the network's own
+    np.testing.assert_allclose(own.boxes[0, 3:6], [0.8, 0.6, 0.8], rtol=1e-6)
+    with pytest.raises(ValueError, match='sizes must have shape'):
+        decode_boxes(out, root, config, sizes=sizes[:3])
+
+
+def test_decode_sets_each_class_copy_down_by_its_own_class():
+    out, root = _hand_outputs()
+    out.center[0, 0, 2] = 0.7  # the chair's box floats 0.3 m above the floor
+    config = DecodeConfig.from_preset('small')
+    [det] = decode_boxes(out, root, config, mode='evaluate')
+    chair = (det.slots == 0) & (det.labels == CLASS_INDEX['chair'])
+    lamp = (det.slots == 0) & (det.labels == CLASS_INDEX['lamp'])
+    assert det.boxes[chair, 2].tolist() == pytest.approx([0.4])  # height 0.8, on the floor
+    assert det.boxes[lamp, 2].tolist() == pytest.approx([0.7])  # lamps may stand on furniture
+    [published] = decode_boxes(out, root, config)
+    assert published.boxes[0, 2] == pytest.approx(0.4)
+    [untouched] = decode_boxes(out, root, dataclasses.replace(config, floor_gap=0.0))
+    assert untouched.boxes[0, 2] == pytest.approx(0.7)
 
 
 def test_decode_network_outputs_end_to_end(small):

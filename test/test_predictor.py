@@ -3,6 +3,8 @@ import pytest
 import torch
 
 from p2r_ros.checkpoint import load_checkpoint, save_checkpoint
+from p2r_ros.classes import CLASS_INDEX, NUM_CLASSES
+from p2r_ros.model import DecodeConfig
 from p2r_ros.predictor import Predictor
 from p2r_ros.trajectory import Trajectory
 
@@ -96,6 +98,38 @@ def test_a_loaded_checkpoint_predicts_exactly_like_its_model(predictor, demo, tm
                     strict=True):
         assert a == b
     assert predictor.predict(demo, threshold=0.0) == loaded.predict(demo, threshold=0.0)
+
+
+def test_a_checkpoint_older_than_a_decode_setting_takes_it_from_its_preset(predictor, tmp_path):
+    decode = {k: v for k, v in predictor.decode_config.__dict__.items() if k != 'floor_gap'}
+    decode['nms_iou'] = 0.2  # the checkpoint's own settings still win
+    meta = {'model': predictor.meta['model'], 'decode': decode}
+    save_checkpoint(tmp_path / 'preset', predictor.model.state_dict(), {**meta, 'preset': 'small'})
+    loaded = Predictor.load(tmp_path / 'preset')
+    assert loaded.decode_config.floor_gap == DecodeConfig.from_preset('small').floor_gap
+    assert loaded.decode_config.nms_iou == 0.2
+    save_checkpoint(tmp_path / 'bare', predictor.model.state_dict(), meta)
+    with pytest.raises(ValueError, match=r"lacks keys \['floor_gap'\]"):
+        Predictor.load(tmp_path / 'bare')
+
+
+def test_a_checkpoint_carries_its_class_sizes_into_decoding(predictor, demo, tmp_path):
+    meta = {'model': predictor.meta['model'], 'decode': predictor.decode_config.__dict__.copy(),
+            'data': {'class_sizes': {'chair': [0.5, 0.5, 0.9]}}}
+    save_checkpoint(tmp_path / 'sized', predictor.model.state_dict(), meta)
+    sized = Predictor.load(tmp_path / 'sized')
+    assert sized.class_sizes.shape == (NUM_CLASSES, 3)
+    np.testing.assert_array_equal(sized.class_sizes[CLASS_INDEX['chair']], [0.5, 0.5, 0.9])
+    plain = predictor.predict(demo, threshold=0.0)
+    fitted = sized.predict(demo, threshold=0.0)
+    weight = predictor.decode_config.size_prior
+    for a, b in zip(plain.boxes, fitted.boxes, strict=True):
+        assert a.label == b.label
+        if a.label == 'chair':
+            expected = np.exp((1 - weight) * np.log(a.size) + weight * np.log([0.5, 0.5, 0.9]))
+            np.testing.assert_allclose(b.size, expected, rtol=1e-6)
+        else:
+            np.testing.assert_allclose(b.size, a.size)
 
 
 def test_a_mismatched_checkpoint_pair_is_refused(predictor, tmp_path):

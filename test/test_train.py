@@ -2,9 +2,11 @@
 
 import json
 
+import numpy as np
 import pytest
 
 from p2r_ros.checkpoint import load_checkpoint
+from p2r_ros.classes import CLASSES
 from p2r_ros.cli import main
 from p2r_ros.data import open_dataset
 from p2r_ros.model import P2RNetConfig
@@ -46,6 +48,17 @@ def test_train_writes_checkpoints_and_resumes(tiny_data, tmp_path):
     assert [h['lr'] for h in history] == pytest.approx([1e-3, 1e-4])
     best = Predictor.load(run / 'best')
     assert best.meta['epoch'] in (0, 1)
+    # The median target size of each class the 8 training sequences hold, which decoding fits to.
+    samples = list(open_dataset(tiny_data, 's1/train'))[:8]
+    present = {name for s in samples for name in s.target_labels}
+    sizes = dict(zip(CLASSES, best.class_sizes, strict=True))
+    for wanted in present:
+        boxes = np.array([box for s in samples
+                          for box, name in zip(s.target_boxes, s.target_labels, strict=True)
+                          if name == wanted])
+        np.testing.assert_allclose(sizes[wanted], np.median(boxes[:, 3:6], axis=0))
+    assert set(meta['data']['class_sizes']) == present
+    assert all(np.isnan(sizes[name]).all() for name in set(CLASSES) - present)
 
 
 def test_evaluate_writes_the_tables(tiny_data, tmp_path, capsys):

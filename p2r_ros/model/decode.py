@@ -4,7 +4,11 @@ Per sample: size = exp(log size), yaw = atan2(sin, cos); a proposal is dropped w
 outside [min_size, max_size] or when no root position of the input window lies within the box
 grown by root_margin (the person never came near it: official remove_far_box, with an analytic
 box test instead of a Delaunay hull); then class-agnostic NMS on the boxes' axis-aligned hulls
-(official, IoU 0.1) over the survivors whose objectness passes the threshold.
+(official, IoU 0.1) over the survivors whose objectness passes the threshold. Then each emitted box
+is fitted to its class: its log size moves towards the median size of the class's training targets
+by the weight size_prior (with_class_sizes), and a box of a floor-standing class
+(p2r_ros.classes.FLOOR_CLASSES) whose bottom is within floor_gap of the floor (z = 0, where
+preprocessing put it) is set down on it, keeping its height (set_on_floor).
 
 Thresholding before NMS instead of after (the official order) gives the same survivors and is
 cheaper: greedy NMS visits boxes by falling objectness, so a box is only ever suppressed by
@@ -23,11 +27,12 @@ from typing import ClassVar
 import numpy as np
 import torch
 
-from p2r_ros.classes import CLASSES, NUM_CLASSES
+from p2r_ros.classes import CLASSES, FLOOR_CLASSES, NUM_CLASSES
 from p2r_ros.geometry import boxes_near_points, check_iou_threshold, nms, wrap_angle
 from p2r_ros.model.p2rnet import BoxOutputs, PresetSection
 
 MODES: tuple[str, ...] = ('publish', 'evaluate')
+_ON_FLOOR = np.array([name in FLOOR_CLASSES for name in CLASSES])
 
 
 @dataclass(frozen=True)
@@ -40,6 +45,8 @@ class DecodeConfig(PresetSection):
     max_size: float
     root_margin: float
     nms_iou: float
+    size_prior: float  # weight of the class's median size in a box's log size, in [0, 1]
+    floor_gap: float  # m, set_on_floor's reach; 0 leaves every box where the network put it
     publish_threshold: float
     eval_threshold: float
 
@@ -48,9 +55,11 @@ class DecodeConfig(PresetSection):
         if not 0.0 < self.min_size < self.max_size:
             raise ValueError(f'need 0 < min_size < max_size, got {self.min_size} and '
                              f'{self.max_size}')
-        if self.root_margin < 0.0:
-            raise ValueError(f'root_margin must be >= 0, got {self.root_margin}')
+        for name in ('root_margin', 'floor_gap'):
+            if getattr(self, name) < 0.0:
+                raise ValueError(f'{name} must be >= 0, got {getattr(self, name)}')
         check_iou_threshold(self.nms_iou, 'nms_iou')
+        _check_probability(self.size_prior, 'size_prior')
         _check_probability(self.publish_threshold, 'publish_threshold')
         _check_probability(self.eval_threshold, 'eval_threshold')
 
@@ -103,6 +112,71 @@ def _objectness(logits: torch.Tensor) -> np.ndarray:
     return _softmax(_numpy(logits))[..., 1]
 
 
+def class_sizes(boxes: np.ndarray, labels: np.ndarray) -> np.ndarray:
+    """(NUM_CLASSES, 3) median (length, width, height) of the boxes (N, 7) of each class
+    (labels (N,)), in metres; NaN rows for the classes without a box.
+
+    Training computes this from its targets and keeps it in the checkpoint: the sizes decoding
+    pulls boxes towards (with_class_sizes) are those of the data the weights learnt from.
+    """
+    sizes = np.full((NUM_CLASSES, 3), np.nan)
+    for label in np.unique(labels):
+        sizes[label] = np.median(boxes[labels == label, 3:6], axis=0)
+    return sizes
+
+
+def sizes_to_json(sizes: np.ndarray) -> dict[str, list[float]]:
+    """class_sizes as the checkpoint JSON keeps them: class name -> [l, w, h], known classes only."""
+    return {name: [float(v) for v in row] for name, row in zip(CLASSES, sizes, strict=True)
+            if np.isfinite(row).all()}
+
+
+def sizes_from_json(mapping: dict[str, list[float]]) -> np.ndarray:
+    """The inverse of sizes_to_json; a ValueError names an unknown class or a bad size."""
+    sizes = np.full((NUM_CLASSES, 3), np.nan)
+    for name, row in mapping.items():
+        if name not in CLASSES:
+            raise ValueError(f'class_sizes names an unknown class {name!r}')
+        if np.shape(row) != (3,) or not all(isinstance(v, int | float) and v > 0 for v in row):
+            raise ValueError(f'class_sizes[{name!r}] must be three positive sizes, got {row!r}')
+        sizes[CLASSES.index(name)] = row
+    return sizes
+
+
+def with_class_sizes(boxes: np.ndarray, labels: np.ndarray, sizes: np.ndarray | None,
+                     weight: float) -> np.ndarray:
+    """Boxes (N, 7) whose log sizes are (1 - weight) their own plus weight the log of their class's
+    row of sizes (class_sizes; NaN rows and sizes None leave a box as it is); a copy.
+
+    The mixture decoders' sizes are shared by all classes, and blend a cabinet's size into a
+    microwave's; the class head knows the class better than they know the size, so the class's
+    typical size is the better guess for most boxes (docs/RESULTS.md, session 8).
+    """
+    out = boxes.copy()
+    if sizes is None or weight == 0.0 or not len(out):
+        return out
+    prior = sizes[labels]
+    known = np.isfinite(prior).all(axis=1)
+    out[known, 3:6] = np.exp((1.0 - weight) * np.log(out[known, 3:6]) + weight * np.log(prior[known]))
+    return out
+
+
+def set_on_floor(boxes: np.ndarray, labels: np.ndarray, gap: float) -> np.ndarray:
+    """Boxes (N, 7) with those of a floor class (labels (N,)) whose bottom is within `gap` of
+    z = 0 moved to stand on it, their height kept; a copy, the input untouched.
+
+    The network places a cabinet's or a bookshelf's box ~10 cm too high or low (its centre and
+    height come from separate decoders), which alone keeps many such boxes under IoU 0.5. Boxes
+    whose bottom is further off are left alone: a wall cabinet, or the model's honest guess that
+    this one does not stand on the floor.
+    """
+    out = boxes.copy()
+    bottom = out[:, 2] - out[:, 5] / 2.0
+    down = _ON_FLOOR[labels] & (np.abs(bottom) <= gap)
+    out[down, 2] = out[down, 5] / 2.0
+    return out
+
+
 def passing_objectness(objectness_logits: torch.Tensor, config: DecodeConfig,
                        mode: str = 'publish', threshold: float | None = None) -> torch.Tensor:
     """(B, S) bool: the proposals whose objectness passes decode_boxes' threshold for the same
@@ -113,13 +187,17 @@ def passing_objectness(objectness_logits: torch.Tensor, config: DecodeConfig,
 
 
 def decode_boxes(out: BoxOutputs, root: torch.Tensor, config: DecodeConfig,
-                 mode: str = 'publish', threshold: float | None = None) -> list[Detections]:
+                 mode: str = 'publish', threshold: float | None = None,
+                 sizes: np.ndarray | None = None) -> list[Detections]:
     """Per-sample Detections of one hypothesis (or the ML layout) of a batch.
 
     root: (B, T, 3) the root trajectory the network saw (Encoding.root). threshold overrides the
     mode's objectness threshold (a box passes when its objectness is strictly greater). Boxes of
-    proposals that fail it may be NaN (decode_samples' skipped proposals).
+    proposals that fail it may be NaN (decode_samples' skipped proposals). sizes: the training
+    targets' class_sizes, towards which boxes move by config.size_prior (None: they do not).
     """
+    if sizes is not None and np.shape(sizes) != (NUM_CLASSES, 3):
+        raise ValueError(f'sizes must have shape ({NUM_CLASSES}, 3), got {np.shape(sizes)}')
     threshold = _threshold(config, mode, threshold)
     b, s = out.labels.shape
     if not isinstance(root, torch.Tensor) or root.ndim != 3 or root.shape[0] != b \
@@ -159,7 +237,9 @@ def decode_boxes(out: BoxOutputs, root: torch.Tensor, config: DecodeConfig,
         slot = kept_slots[copies]
         score = p_obj[i, slot] * p_cls[i, slot, cls]
         order = np.argsort(-score, kind='stable')
-        result.append(Detections(boxes=boxes[copies][order], labels=cls[order],
+        fitted = with_class_sizes(boxes[copies][order], cls[order], sizes, config.size_prior)
+        placed = set_on_floor(fitted, cls[order], config.floor_gap)
+        result.append(Detections(boxes=placed, labels=cls[order],
                                  scores=score[order], objectness=p_obj[i, slot][order],
                                  slots=slot[order]))
     return result
