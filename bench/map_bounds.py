@@ -25,6 +25,19 @@ from p2r_ros.evaluation import detect, evaluation_examples, ground_truth
 from p2r_ros.geometry import box_iou, wrap_angle
 from p2r_ros.predictor import Predictor
 
+CLASS_ID = {name: i for i, name in enumerate(CLASSES)}
+
+
+def median_log_sizes(data: str, every: int) -> np.ndarray:
+    """(classes, 3) median log size of the training targets of each class."""
+    train = open_dataset(data, 's1/train')
+    logs: list[list[np.ndarray]] = [[] for _ in CLASSES]
+    for k in range(0, len(train), every):
+        sample = train[k]
+        for box, label in zip(sample.target_boxes, sample.target_labels, strict=True):
+            logs[CLASS_ID[label]].append(np.log(box[3:6]))
+    return np.array([np.median(rows, axis=0) for rows in logs])
+
 
 def oracle_map(truth: list[metrics.GroundTruth], log_sizes: np.ndarray, jitter_m: float,
                class_size: bool, seed: int = 0) -> metrics.DetectionResult:
@@ -87,12 +100,12 @@ def main() -> None:
     args = parser.parse_args()
     predictor = Predictor.load(args.checkpoint)
     if predictor.class_sizes is None:  # a checkpoint from before session 8
-        predictor.class_sizes = training_class_sizes(args.data)
+        predictor.class_sizes = training_class_sizes(args.data, predictor.decode_config.size_templates)
     test = open_dataset(args.data, 's1/test')
     samples = [test[k] for k in range(0, len(test), args.every)]
     examples = evaluation_examples(samples, predictor.num_frames)
     truth = ground_truth(examples)
-    log_sizes = np.log(predictor.class_sizes)
+    log_sizes = median_log_sizes(args.data, every=5)
     print(f'{len(samples)} S1 test sequences, {sum(len(g.labels) for g in truth)} targets')
     print('| oracle layout | mAP@0.5 |\n|---|---|')
     for jitter in (0.0, 0.05, 0.1, 0.15):

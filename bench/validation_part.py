@@ -14,12 +14,12 @@ from p2r_ros.model import class_sizes
 from p2r_ros.predictor import Predictor
 
 
-def training_class_sizes(data: str, split: str = 's1/train') -> np.ndarray:
+def training_class_sizes(data: str, templates: int, split: str = 's1/train') -> np.ndarray:
     """class_sizes of a split's targets, as `p2r train` records them in its checkpoints."""
     part = open_dataset(data, split)
     samples = [part[k] for k in range(len(part))]
     return class_sizes(np.concatenate([s.target_boxes for s in samples]),
-                       np.array([CLASSES.index(n) for s in samples for n in s.target_labels]))
+                       np.array([CLASSES.index(n) for s in samples for n in s.target_labels]), templates)
 
 
 def load_validation(description: str) -> tuple[argparse.Namespace, Predictor, list[dict]]:
@@ -36,6 +36,6 @@ def load_validation(description: str) -> tuple[argparse.Namespace, Predictor, li
     predictor = Predictor.load(args.checkpoint)
     if predictor.class_sizes is None:
         print('the checkpoint records no class sizes; using those of s1/train')
-        predictor.class_sizes = training_class_sizes(args.data)
+        predictor.class_sizes = training_class_sizes(args.data, predictor.decode_config.size_templates)
     part = open_dataset(args.data, args.split)
     return args, predictor, evaluation_examples([part[k] for k in range(len(part))], predictor.num_frames)

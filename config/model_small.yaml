@@ -51,7 +51,8 @@ decode:
   max_size: 10.0            # m
   root_margin: 1.0          # m: keep a box only if some root position is within it grown by this
   nms_iou: 0.1              # class-agnostic, axis-aligned hulls
-  size_prior: 0.7           # a box's log size: 0.7 its class's median training size, 0.3 its own
+  size_templates: 3         # typical sizes per class, k-means of the training targets' log sizes
+  size_prior: 0.85          # a box's log size: 0.85 the nearest of its class's, 0.15 its own
   floor_gap: 1.0            # m: a floor-class box with its bottom this near the floor stands on it
   publish_threshold: 0.5    # objectness of published layouts (t_o)
   eval_threshold: 0.05      # objectness of evaluated detections

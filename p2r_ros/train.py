@@ -136,9 +136,10 @@ def train(data: str | Path, preset: str, out: str | Path, split_level: str = 's1
     if out.exists() and any(out.iterdir()) and not resume:
         raise ValueError(f'{out} is not empty; pass --resume to continue the run there')
     # What names the training data in every checkpoint, the manifest hash read once, and the
-    # median size of its targets per class, which decoding fits boxes to (decode_boxes).
+    # typical sizes of its targets per class, which decoding fits boxes to (decode_boxes).
     sizes = class_sizes(np.concatenate([s.target_boxes for s in train_samples]),
-                        np.array([CLASSES.index(n) for s in train_samples for n in s.target_labels]))
+                        np.array([CLASSES.index(n) for s in train_samples for n in s.target_labels]),
+                        decode_config.size_templates)
     data_info = {'manifest_sha256': sha256_file(data / MANIFEST), 'train_sequences': len(train_samples),
                  'val_sequences': len(val_samples), 'init': None if init is None else str(init),
                  'class_sizes': sizes_to_json(sizes)}

@@ -156,6 +156,8 @@ def test_bad_configs_raise():
         dataclasses.replace(LossConfig.from_preset('small'), near_threshold=0.9)
     with pytest.raises(ValueError, match='nms_iou'):
         dataclasses.replace(DecodeConfig.from_preset('small'), nms_iou=1.5)
+    with pytest.raises(ValueError, match='size_templates must be >= 1'):
+        dataclasses.replace(DecodeConfig.from_preset('small'), size_templates=0)
     with pytest.raises(ValueError, match='floor_gap must be >= 0'):
         dataclasses.replace(DecodeConfig.from_preset('small'), floor_gap=-0.1)
     with pytest.raises(ValueError, match='P2RNetConfig'):
@@ -741,34 +743,47 @@ def test_set_on_floor_moves_floor_classes_near_the_floor_only():
     np.testing.assert_allclose(set_on_floor(boxes, labels, 0.1)[:, 2], [0.6, 1.7, 0.2, 1.0])
 
 
-def test_class_sizes_are_per_class_medians_and_round_trip_through_json():
-    boxes = np.zeros((4, 7))
-    boxes[:, 3:6] = [[1.0, 1.0, 1.0], [2.0, 1.0, 0.5], [4.0, 3.0, 0.5], [0.4, 0.3, 0.2]]
-    labels = np.array([CLASS_INDEX[c] for c in ('bed', 'bed', 'bed', 'microwave')])
-    sizes = class_sizes(boxes, labels)
-    np.testing.assert_allclose(sizes[CLASS_INDEX['bed']], [2.0, 1.0, 0.5])
-    np.testing.assert_allclose(sizes[CLASS_INDEX['microwave']], [0.4, 0.3, 0.2])
-    assert np.isnan(np.delete(sizes, [CLASS_INDEX['bed'], CLASS_INDEX['microwave']], axis=0)).all()
+def test_class_sizes_are_per_class_kmeans_templates_and_round_trip_through_json():
+    boxes = np.zeros((7, 7))
+    boxes[:, 3:6] = [[0.3, 0.3, 1.6], [0.3, 0.3, 1.8], [0.4, 0.4, 1.7],  # floor lamps
+                     [0.2, 0.2, 0.4], [0.2, 0.2, 0.5], [0.25, 0.25, 0.45],  # desk lamps
+                     [0.4, 0.3, 0.2]]  # one microwave
+    labels = np.array([CLASS_INDEX['lamp']] * 6 + [CLASS_INDEX['microwave']])
+    sizes = class_sizes(boxes, labels, 2)
+    assert sizes.shape == (NUM_CLASSES, 2, 3)
+    lamps = sizes[CLASS_INDEX['lamp']][np.argsort(sizes[CLASS_INDEX['lamp'], :, 2])]
+    for kind, rows in ((0, slice(3, 6)), (1, slice(0, 3))):  # each kind's geometric mean
+        np.testing.assert_allclose(lamps[kind], np.exp(np.log(boxes[rows, 3:6]).mean(axis=0)))
+    np.testing.assert_allclose(sizes[CLASS_INDEX['microwave']], [[0.4, 0.3, 0.2]] * 2)
+    assert np.isnan(np.delete(sizes, [CLASS_INDEX['lamp'], CLASS_INDEX['microwave']], axis=0)).all()
+    np.testing.assert_array_equal(class_sizes(boxes, labels, 2), sizes)  # deterministic
     as_json = sizes_to_json(sizes)
-    assert set(as_json) == {'bed', 'microwave'}
+    assert set(as_json) == {'lamp', 'microwave'} and len(as_json['lamp']) == 2
     np.testing.assert_array_equal(sizes_from_json(as_json), sizes)
     with pytest.raises(ValueError, match='unknown class'):
-        sizes_from_json({'piano': [1.0, 1.0, 1.0]})
-    with pytest.raises(ValueError, match='three positive sizes'):
-        sizes_from_json({'bed': [1.0, 0.0, 1.0]})
+        sizes_from_json({'piano': [[1.0, 1.0, 1.0]]})
+    with pytest.raises(ValueError, match='triples of positive sizes'):
+        sizes_from_json({'bed': [[1.0, 0.0, 1.0]]})
+    with pytest.raises(ValueError, match='same positive number'):
+        sizes_from_json({'bed': [[1.0, 1.0, 1.0]], 'lamp': [[1.0, 1.0, 1.0]] * 2})
+    with pytest.raises(ValueError, match='templates must be a positive integer'):
+        class_sizes(boxes, labels, 0)
 
 
-def test_with_class_sizes_blends_log_sizes_towards_the_class():
-    boxes = np.array([[0.0, 0.0, 0.5, 4.0, 1.0, 1.0, 0.2],   # bed, 2x the bed median in length
-                      [1.0, 0.0, 1.0, 0.9, 0.6, 0.4, 0.0]])  # lamp: no median known
-    labels = np.array([CLASS_INDEX['bed'], CLASS_INDEX['lamp']])
-    sizes = np.full((NUM_CLASSES, 3), np.nan)
-    sizes[CLASS_INDEX['bed']] = [2.0, 1.0, 0.25]
+def test_with_class_sizes_blends_towards_the_nearest_size_of_the_class():
+    boxes = np.array([[0.0, 0.0, 0.5, 4.0, 1.0, 1.0, 0.2],   # bed, 2x the long bed in length
+                      [1.0, 0.0, 1.0, 0.9, 0.6, 0.4, 0.0],   # lamp: no sizes known
+                      [2.0, 0.0, 0.5, 1.0, 0.5, 0.3, 0.0]])  # bed, nearest the short one
+    labels = np.array([CLASS_INDEX['bed'], CLASS_INDEX['lamp'], CLASS_INDEX['bed']])
+    sizes = np.full((NUM_CLASSES, 2, 3), np.nan)
+    sizes[CLASS_INDEX['bed']] = [[2.0, 1.0, 0.25], [1.0, 1.0, 0.3]]
     fitted = with_class_sizes(boxes, labels, sizes, 0.5)
     np.testing.assert_allclose(fitted[0, 3:6], [np.sqrt(8.0), 1.0, 0.5])  # geometric means
     np.testing.assert_array_equal(fitted[1], boxes[1])
+    np.testing.assert_allclose(fitted[2, 3:6], np.sqrt([1.0, 0.5, 0.09]))
     np.testing.assert_array_equal(np.delete(fitted, [3, 4, 5], axis=1), np.delete(boxes, [3, 4, 5], axis=1))
-    np.testing.assert_allclose(with_class_sizes(boxes, labels, sizes, 1.0)[0, 3:6], [2.0, 1.0, 0.25])
+    np.testing.assert_allclose(with_class_sizes(boxes, labels, sizes, 1.0)[[0, 2], 3:6],
+                               [[2.0, 1.0, 0.25], [1.0, 1.0, 0.3]])
     np.testing.assert_array_equal(with_class_sizes(boxes, labels, sizes, 0.0), boxes)
     np.testing.assert_array_equal(with_class_sizes(boxes, labels, None, 0.7), boxes)
 
@@ -776,7 +791,7 @@ def test_with_class_sizes_blends_log_sizes_towards_the_class():
 def test_decode_fits_sizes_to_the_class_before_the_floor():
     out, root = _hand_outputs()
     config = DecodeConfig.from_preset('small')
-    sizes = np.full((NUM_CLASSES, 3), np.nan)
+    sizes = np.full((NUM_CLASSES, 1, 3), np.nan)
     sizes[CLASS_INDEX['chair']] = [0.5, 0.5, 1.0]
     [det] = decode_boxes(out, root, dataclasses.replace(config, size_prior=1.0), sizes=sizes)
     # The chair takes its class's size, then stands on the floor with the new height.

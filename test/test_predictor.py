@@ -115,11 +115,11 @@ def test_a_checkpoint_older_than_a_decode_setting_takes_it_from_its_preset(predi
 
 def test_a_checkpoint_carries_its_class_sizes_into_decoding(predictor, demo, tmp_path):
     meta = {'model': predictor.meta['model'], 'decode': predictor.decode_config.__dict__.copy(),
-            'data': {'class_sizes': {'chair': [0.5, 0.5, 0.9]}}}
+            'data': {'class_sizes': {'chair': [[0.5, 0.5, 0.9]]}}}
     save_checkpoint(tmp_path / 'sized', predictor.model.state_dict(), meta)
     sized = Predictor.load(tmp_path / 'sized')
-    assert sized.class_sizes.shape == (NUM_CLASSES, 3)
-    np.testing.assert_array_equal(sized.class_sizes[CLASS_INDEX['chair']], [0.5, 0.5, 0.9])
+    assert sized.class_sizes.shape == (NUM_CLASSES, 1, 3)
+    np.testing.assert_array_equal(sized.class_sizes[CLASS_INDEX['chair']], [[0.5, 0.5, 0.9]])
     plain = predictor.predict(demo, threshold=0.0)
     fitted = sized.predict(demo, threshold=0.0)
     weight = predictor.decode_config.size_prior

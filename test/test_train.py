@@ -48,7 +48,7 @@ def test_train_writes_checkpoints_and_resumes(tiny_data, tmp_path):
     assert [h['lr'] for h in history] == pytest.approx([1e-3, 1e-4])
     best = Predictor.load(run / 'best')
     assert best.meta['epoch'] in (0, 1)
-    # The median target size of each class the 8 training sequences hold, which decoding fits to.
+    # The typical target sizes of each class the 8 training sequences hold, which decoding fits to.
     samples = list(open_dataset(tiny_data, 's1/train'))[:8]
     present = {name for s in samples for name in s.target_labels}
     sizes = dict(zip(CLASSES, best.class_sizes, strict=True))
@@ -56,7 +56,12 @@ def test_train_writes_checkpoints_and_resumes(tiny_data, tmp_path):
         boxes = np.array([box for s in samples
                           for box, name in zip(s.target_boxes, s.target_labels, strict=True)
                           if name == wanted])
-        np.testing.assert_allclose(sizes[wanted], np.median(boxes[:, 3:6], axis=0))
+        logs = np.log(sizes[wanted])
+        assert sizes[wanted].shape == (best.decode_config.size_templates, 3)
+        # Each target lies nearest a template that is the mean log size of those nearest it.
+        nearest = ((np.log(boxes[:, None, 3:6]) - logs[None]) ** 2).sum(-1).argmin(axis=1)
+        for j in np.unique(nearest):
+            np.testing.assert_allclose(logs[j], np.log(boxes[nearest == j, 3:6]).mean(axis=0))
     assert set(meta['data']['class_sizes']) == present
     assert all(np.isnan(sizes[name]).all() for name in set(CLASSES) - present)
 

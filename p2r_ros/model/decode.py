@@ -5,8 +5,8 @@ outside [min_size, max_size] or when no root position of the input window lies w
 grown by root_margin (the person never came near it: official remove_far_box, with an analytic
 box test instead of a Delaunay hull); then class-agnostic NMS on the boxes' axis-aligned hulls
 (official, IoU 0.1) over the survivors whose objectness passes the threshold. Then each emitted box
-is fitted to its class: its log size moves towards the median size of the class's training targets
-by the weight size_prior (with_class_sizes), and a box of a floor-standing class
+is fitted to its class: its log size moves by the weight size_prior towards the nearest of the
+class's typical training sizes (with_class_sizes), and a box of a floor-standing class
 (p2r_ros.classes.FLOOR_CLASSES) whose bottom is within floor_gap of the floor (z = 0, where
 preprocessing put it) is set down on it, keeping its height (set_on_floor).
 
@@ -45,7 +45,8 @@ class DecodeConfig(PresetSection):
     max_size: float
     root_margin: float
     nms_iou: float
-    size_prior: float  # weight of the class's median size in a box's log size, in [0, 1]
+    size_templates: int  # typical sizes per class that training records (class_sizes)
+    size_prior: float  # weight of the nearest of them in a box's log size, in [0, 1]
     floor_gap: float  # m, set_on_floor's reach; 0 leaves every box where the network put it
     publish_threshold: float
     eval_threshold: float
@@ -55,6 +56,8 @@ class DecodeConfig(PresetSection):
         if not 0.0 < self.min_size < self.max_size:
             raise ValueError(f'need 0 < min_size < max_size, got {self.min_size} and '
                              f'{self.max_size}')
+        if self.size_templates < 1:
+            raise ValueError(f'size_templates must be >= 1, got {self.size_templates}')
         for name in ('root_margin', 'floor_gap'):
             if getattr(self, name) < 0.0:
                 raise ValueError(f'{name} must be >= 0, got {getattr(self, name)}')
@@ -112,52 +115,81 @@ def _objectness(logits: torch.Tensor) -> np.ndarray:
     return _softmax(_numpy(logits))[..., 1]
 
 
-def class_sizes(boxes: np.ndarray, labels: np.ndarray) -> np.ndarray:
-    """(NUM_CLASSES, 3) median (length, width, height) of the boxes (N, 7) of each class
-    (labels (N,)), in metres; NaN rows for the classes without a box.
-
-    Training computes this from its targets and keeps it in the checkpoint: the sizes decoding
-    pulls boxes towards (with_class_sizes) are those of the data the weights learnt from.
+def _log_kmeans(logs: np.ndarray, k: int, iterations: int = 30) -> np.ndarray:
+    """(k, 3) centres of Lloyd's k-means on log sizes (N, 3), started at k quantiles along their
+    first principal axis: deterministic, and spread over the class's range from the start.
     """
-    sizes = np.full((NUM_CLASSES, 3), np.nan)
+    centred = logs - logs.mean(axis=0)
+    axis = np.linalg.svd(centred, full_matrices=False)[2][0]
+    order = np.argsort(centred @ axis, kind='stable')
+    centres = logs[order[((np.arange(k) + 0.5) / k * len(logs)).astype(int)]]
+    for _ in range(iterations):
+        nearest = ((logs[:, None] - centres[None]) ** 2).sum(-1).argmin(axis=1)
+        centres = np.array([logs[nearest == j].mean(axis=0) if (nearest == j).any() else centres[j]
+                            for j in range(k)])
+    return centres
+
+
+def class_sizes(boxes: np.ndarray, labels: np.ndarray, templates: int) -> np.ndarray:
+    """(NUM_CLASSES, templates, 3) typical (length, width, height) of each class, in metres: the
+    k-means centres of the log sizes of its boxes (N, 7) (labels (N,)); NaN for the classes
+    without a box.
+
+    Training computes these from its targets and keeps them in the checkpoint, so the sizes
+    decoding fits boxes to (with_class_sizes) are those of the data the weights learnt from.
+    Several per class because a class can have several kinds: a floor lamp and a desk lamp.
+    """
+    if not isinstance(templates, int) or templates < 1:
+        raise ValueError(f'templates must be a positive integer, got {templates!r}')
+    sizes = np.full((NUM_CLASSES, templates, 3), np.nan)
     for label in np.unique(labels):
-        sizes[label] = np.median(boxes[labels == label, 3:6], axis=0)
+        sizes[label] = np.exp(_log_kmeans(np.log(boxes[labels == label, 3:6]), templates))
     return sizes
 
 
-def sizes_to_json(sizes: np.ndarray) -> dict[str, list[float]]:
-    """class_sizes as the checkpoint JSON keeps them: class name -> [l, w, h], known classes only."""
-    return {name: [float(v) for v in row] for name, row in zip(CLASSES, sizes, strict=True)
-            if np.isfinite(row).all()}
+def sizes_to_json(sizes: np.ndarray) -> dict[str, list[list[float]]]:
+    """class_sizes as the checkpoint JSON keeps them: class name -> [[l, w, h], ...], known
+    classes only.
+    """
+    return {name: [[float(v) for v in row] for row in rows]
+            for name, rows in zip(CLASSES, sizes, strict=True) if np.isfinite(rows).all()}
 
 
-def sizes_from_json(mapping: dict[str, list[float]]) -> np.ndarray:
+def sizes_from_json(mapping: dict[str, list[list[float]]]) -> np.ndarray:
     """The inverse of sizes_to_json; a ValueError names an unknown class or a bad size."""
-    sizes = np.full((NUM_CLASSES, 3), np.nan)
-    for name, row in mapping.items():
+    counts = {len(rows) if isinstance(rows, list) else 0 for rows in mapping.values()}
+    if len(counts) > 1 or 0 in counts:
+        raise ValueError('class_sizes must give every class the same positive number of sizes')
+    sizes = np.full((NUM_CLASSES, counts.pop() if counts else 1, 3), np.nan)
+    for name, rows in mapping.items():
         if name not in CLASSES:
             raise ValueError(f'class_sizes names an unknown class {name!r}')
-        if np.shape(row) != (3,) or not all(isinstance(v, int | float) and v > 0 for v in row):
-            raise ValueError(f'class_sizes[{name!r}] must be three positive sizes, got {row!r}')
-        sizes[CLASSES.index(name)] = row
+        if not all(np.shape(row) == (3,) and all(isinstance(v, int | float) and v > 0 for v in row)
+                   for row in rows):
+            raise ValueError(f'class_sizes[{name!r}] must be triples of positive sizes, got {rows!r}')
+        sizes[CLASSES.index(name)] = rows
     return sizes
 
 
 def with_class_sizes(boxes: np.ndarray, labels: np.ndarray, sizes: np.ndarray | None,
                      weight: float) -> np.ndarray:
-    """Boxes (N, 7) whose log sizes are (1 - weight) their own plus weight the log of their class's
-    row of sizes (class_sizes; NaN rows and sizes None leave a box as it is); a copy.
+    """Boxes (N, 7) whose log sizes are (1 - weight) their own plus weight the log of the nearest
+    (in log size) of their class's sizes (class_sizes; unknown classes and sizes None leave a
+    box as it is); a copy.
 
     The mixture decoders' sizes are shared by all classes, and blend a cabinet's size into a
-    microwave's; the class head knows the class better than they know the size, so the class's
-    typical size is the better guess for most boxes (docs/RESULTS.md, session 8).
+    microwave's; the class head knows the class better than they know the size. Their size still
+    tells a floor lamp from a desk lamp, so it picks which of the class's sizes to take.
     """
     out = boxes.copy()
     if sizes is None or weight == 0.0 or not len(out):
         return out
-    prior = sizes[labels]
+    own = np.log(out[:, 3:6])
+    candidates = np.log(sizes[labels])  # (N, templates, 3)
+    nearest = np.nan_to_num(((candidates - own[:, None]) ** 2).sum(-1), nan=np.inf).argmin(axis=1)
+    prior = candidates[np.arange(len(out)), nearest]
     known = np.isfinite(prior).all(axis=1)
-    out[known, 3:6] = np.exp((1.0 - weight) * np.log(out[known, 3:6]) + weight * np.log(prior[known]))
+    out[known, 3:6] = np.exp((1.0 - weight) * own[known] + weight * prior[known])
     return out
 
 
@@ -196,8 +228,8 @@ def decode_boxes(out: BoxOutputs, root: torch.Tensor, config: DecodeConfig,
     proposals that fail it may be NaN (decode_samples' skipped proposals). sizes: the training
     targets' class_sizes, towards which boxes move by config.size_prior (None: they do not).
     """
-    if sizes is not None and np.shape(sizes) != (NUM_CLASSES, 3):
-        raise ValueError(f'sizes must have shape ({NUM_CLASSES}, 3), got {np.shape(sizes)}')
+    if sizes is not None and (np.ndim(sizes) != 3 or np.shape(sizes)[::2] != (NUM_CLASSES, 3)):
+        raise ValueError(f'sizes must have shape ({NUM_CLASSES}, templates, 3), got {np.shape(sizes)}')
     threshold = _threshold(config, mode, threshold)
     b, s = out.labels.shape
     if not isinstance(root, torch.Tensor) or root.ndim != 3 or root.shape[0] != b \
