@@ -13,12 +13,9 @@ recomputed from the data's S1 training split, as `p2r train` computes them.
 
 from dataclasses import replace
 
-import torch
-from validation_part import load_validation, training_class_sizes
+from validation_part import load_validation, ml_outputs, score_decoding, training_class_sizes
 
-from p2r_ros import metrics
-from p2r_ros.evaluation import _batches, ground_truth
-from p2r_ros.model import decode_boxes
+from p2r_ros.evaluation import ground_truth
 
 # (templates per class, size_prior, floor_gap); templates None: the checkpoint's own.
 SETTINGS = ((None, 0.0, 0.0), (None, 0.0, 0.3), (None, 0.0, 0.5), (None, 0.0, 1.0), (None, 0.0, 10.0),
@@ -34,20 +31,14 @@ def main() -> None:
     print(f'{len(examples)} sequences of {args.split}')
     print('| templates per class | size_prior | floor_gap (m) | mAP@0.25 | mAP@0.5 |')
     print('|---|---|---|---|---|')
-    outputs = []
-    with torch.no_grad():
-        for batch in _batches(examples, 16, predictor.device):
-            enc = predictor.network.encode(batch['joints'], batch['mask'])
-            outputs.append((predictor.network.decode_ml(enc), enc.root))
+    outputs = ml_outputs(predictor, examples)
     templates = {own: predictor.class_sizes}
     for count, size_prior, floor_gap in SETTINGS:
         count = count or own
         if count not in templates:
             templates[count] = training_class_sizes(args.data, count)
         config = replace(predictor.decode_config, size_prior=size_prior, floor_gap=floor_gap)
-        found = [metrics.Detections(d.boxes, d.labels, d.scores) for out, root in outputs
-                 for d in decode_boxes(out, root, config, 'evaluate', sizes=templates[count])]
-        result = metrics.evaluate(found, truth)
+        result = score_decoding(outputs, truth, config, templates[count])
         print(f'| {count if size_prior else "-"} | {size_prior:g} | {floor_gap:g} | '
               f'{100 * result[0.25].mean_ap:.1f} | {100 * result[0.5].mean_ap:.1f} |', flush=True)
 

@@ -11,13 +11,11 @@ them on the S1 validation part, and first checks that the ground truth itself su
 from dataclasses import replace
 
 import numpy as np
-import torch
-from validation_part import load_validation
+from validation_part import load_validation, ml_outputs, score_decoding
 
 from p2r_ros import metrics
-from p2r_ros.evaluation import _batches, ground_truth
+from p2r_ros.evaluation import ground_truth
 from p2r_ros.geometry import nms
-from p2r_ros.model import decode_boxes
 
 THRESHOLDS = (0.1, 0.15, 0.25, 0.35, 0.5)
 
@@ -30,11 +28,7 @@ def main() -> None:
     print(f'{len(examples)} sequences of {args.split}')
     print('| NMS IoU | ground truth through NMS, mAP@0.5 | model mAP@0.25 | model mAP@0.5 |')
     print('|---|---|---|---|')
-    outputs = []
-    with torch.no_grad():
-        for batch in _batches(examples, 16, predictor.device):
-            enc = predictor.network.encode(batch['joints'], batch['mask'])
-            outputs.append((predictor.network.decode_ml(enc), enc.root))
+    outputs = ml_outputs(predictor, examples)
     for threshold in THRESHOLDS:
         kept = []
         for gt in truth:
@@ -43,10 +37,7 @@ def main() -> None:
             kept.append(metrics.Detections(gt.boxes[keep], gt.labels[keep], scores[keep]))
         oracle = metrics.average_precision(kept, truth, 0.5).mean_ap
         config = replace(predictor.decode_config, nms_iou=threshold)
-        found = [metrics.Detections(d.boxes, d.labels, d.scores)
-                 for out, root in outputs
-                 for d in decode_boxes(out, root, config, 'evaluate', sizes=predictor.class_sizes)]
-        result = metrics.evaluate(found, truth)
+        result = score_decoding(outputs, truth, config, predictor.class_sizes)
         print(f'| {threshold:g} | {100 * oracle:.1f} | {100 * result[0.25].mean_ap:.1f} | '
               f'{100 * result[0.5].mean_ap:.1f} |', flush=True)
 

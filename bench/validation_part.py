@@ -6,11 +6,13 @@ Variants are chosen on the validation part (s1/val by default); the test part on
 import argparse
 
 import numpy as np
+import torch
 
+from p2r_ros import metrics
 from p2r_ros.classes import CLASSES
 from p2r_ros.data import open_dataset
-from p2r_ros.evaluation import evaluation_examples
-from p2r_ros.model import class_sizes
+from p2r_ros.evaluation import _batches, evaluation_examples
+from p2r_ros.model import BoxOutputs, DecodeConfig, class_sizes, decode_boxes
 from p2r_ros.predictor import Predictor
 
 
@@ -39,3 +41,21 @@ def load_validation(description: str) -> tuple[argparse.Namespace, Predictor, li
         predictor.class_sizes = training_class_sizes(args.data, predictor.decode_config.size_templates)
     part = open_dataset(args.data, args.split)
     return args, predictor, evaluation_examples([part[k] for k in range(len(part))], predictor.num_frames)
+
+
+@torch.no_grad()
+def ml_outputs(predictor: Predictor, examples: list[dict]) -> list[tuple[BoxOutputs, torch.Tensor]]:
+    """(maximum-likelihood outputs, root) of every batch: encoded once, decoded per variant."""
+    outputs = []
+    for batch in _batches(examples, 16, predictor.device):
+        enc = predictor.network.encode(batch['joints'], batch['mask'])
+        outputs.append((predictor.network.decode_ml(enc), enc.root))
+    return outputs
+
+
+def score_decoding(outputs: list[tuple[BoxOutputs, torch.Tensor]], truth: list[metrics.GroundTruth],
+                   config: DecodeConfig, sizes: np.ndarray | None) -> dict[float, metrics.DetectionResult]:
+    """metrics.evaluate of the evaluation-mode detections that `config` and `sizes` decode."""
+    found = [metrics.Detections(d.boxes, d.labels, d.scores) for out, root in outputs
+             for d in decode_boxes(out, root, config, 'evaluate', sizes=sizes)]
+    return metrics.evaluate(found, truth)
