@@ -269,9 +269,15 @@ def decode_boxes(out: BoxOutputs, root: torch.Tensor, config: DecodeConfig,
         slot = kept_slots[copies]
         score = p_obj[i, slot] * p_cls[i, slot, cls]
         order = np.argsort(-score, kind='stable')
-        fitted = with_class_sizes(boxes[copies][order], cls[order], sizes, config.size_prior)
-        placed = set_on_floor(fitted, cls[order], config.floor_gap)
-        result.append(Detections(boxes=placed, labels=cls[order],
+        result.append(Detections(boxes=boxes[copies][order], labels=cls[order],
                                  scores=score[order], objectness=p_obj[i, slot][order],
                                  slots=slot[order]))
+    if not result:
+        return result
+    # The class fit of every row at once (a window's hypotheses are rows of one batch).
+    labels_all = np.concatenate([d.labels for d in result])
+    fitted = set_on_floor(with_class_sizes(np.concatenate([d.boxes for d in result]), labels_all,
+                                           sizes, config.size_prior), labels_all, config.floor_gap)
+    for d, boxes in zip(result, np.split(fitted, np.cumsum([len(d) for d in result])[:-1]), strict=True):
+        d.boxes = boxes
     return result
