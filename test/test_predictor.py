@@ -146,6 +146,9 @@ def test_a_mismatched_checkpoint_pair_is_refused(predictor, tmp_path):
 def test_shipped_weights_load_and_find_furniture_along_the_demo(demo):
     shipped = Predictor.load()
     assert shipped.meta['preset'] == 'small' and shipped.meta['data']['split'] == 's1'
+    # Its training data's typical sizes, three per class and every class seen, fit its boxes.
+    assert shipped.class_sizes.shape == (NUM_CLASSES, shipped.decode_config.size_templates, 3)
+    assert (shipped.class_sizes > 0.01).all() and (shipped.class_sizes < 4.0).all()
     prediction = shipped.predict_with_samples(demo, n=3, seed=0)
     boxes, labels, scores = prediction.ml.arrays()
     assert len(boxes) >= 1 and ((scores > 0) & (scores <= 1)).all()
