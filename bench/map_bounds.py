@@ -16,7 +16,7 @@ import argparse
 
 import numpy as np
 import torch
-from validation_part import training_class_sizes
+from validation_part import fill_class_sizes
 
 from p2r_ros import metrics
 from p2r_ros.classes import CLASSES
@@ -99,8 +99,7 @@ def main() -> None:
     parser.add_argument('--every', type=int, default=1, help='use every k-th test sequence')
     args = parser.parse_args()
     predictor = Predictor.load(args.checkpoint)
-    if predictor.class_sizes is None:  # a checkpoint from before session 8
-        predictor.class_sizes = training_class_sizes(args.data, predictor.decode_config.size_templates)
+    fill_class_sizes(predictor, args.data)
     test = open_dataset(args.data, 's1/test')
     samples = [test[k] for k in range(0, len(test), args.every)]
     examples = evaluation_examples(samples, predictor.num_frames)

@@ -9,26 +9,31 @@ import numpy as np
 import torch
 
 from p2r_ros import metrics
-from p2r_ros.classes import CLASSES
 from p2r_ros.data import open_dataset
 from p2r_ros.evaluation import _batches, evaluation_examples
-from p2r_ros.model import BoxOutputs, DecodeConfig, class_sizes, decode_boxes
+from p2r_ros.model import BoxOutputs, DecodeConfig, decode_boxes
 from p2r_ros.predictor import Predictor
+from p2r_ros.train import target_class_sizes
 
 
 def training_class_sizes(data: str, templates: int, split: str = 's1/train') -> np.ndarray:
     """class_sizes of a split's targets, as `p2r train` records them in its checkpoints."""
     part = open_dataset(data, split)
-    samples = [part[k] for k in range(len(part))]
-    return class_sizes(np.concatenate([s.target_boxes for s in samples]),
-                       np.array([CLASSES.index(n) for s in samples for n in s.target_labels]), templates)
+    return target_class_sizes([part[k] for k in range(len(part))], templates)
+
+
+def fill_class_sizes(predictor: Predictor, data: str) -> None:
+    """Give a checkpoint older than the class sizes (session 8) those of the data's S1 training
+    split, so that a bench decodes it the way `p2r evaluate` decodes new weights.
+    """
+    if predictor.class_sizes is None:
+        print('the checkpoint records no class sizes; using those of s1/train')
+        predictor.class_sizes = training_class_sizes(data, predictor.decode_config.size_templates)
 
 
 def load_validation(description: str) -> tuple[argparse.Namespace, Predictor, list[dict]]:
-    """Parse --data, --checkpoint and --split; the predictor and the split's un-augmented examples.
-
-    A checkpoint older than the class sizes (session 8) gets those of the data's S1 training split,
-    so that every bench decodes the way `p2r evaluate` does for new weights.
+    """Parse --data, --checkpoint and --split; the predictor (fill_class_sizes) and the split's
+    un-augmented examples.
     """
     parser = argparse.ArgumentParser(description=description)
     parser.add_argument('--data', required=True)
@@ -36,9 +41,7 @@ def load_validation(description: str) -> tuple[argparse.Namespace, Predictor, li
     parser.add_argument('--split', default='s1/val')
     args = parser.parse_args()
     predictor = Predictor.load(args.checkpoint)
-    if predictor.class_sizes is None:
-        print('the checkpoint records no class sizes; using those of s1/train')
-        predictor.class_sizes = training_class_sizes(args.data, predictor.decode_config.size_templates)
+    fill_class_sizes(predictor, args.data)
     part = open_dataset(args.data, args.split)
     return args, predictor, evaluation_examples([part[k] for k in range(len(part))], predictor.num_frames)
 

@@ -24,7 +24,7 @@ from tqdm import tqdm
 
 from p2r_ros.augment import AugmentConfig, make_example
 from p2r_ros.checkpoint import OPTIMIZER_PREFIX, load_checkpoint, model_tensors, save_checkpoint
-from p2r_ros.classes import CLASSES
+from p2r_ros.classes import CLASS_INDEX, CLASSES
 from p2r_ros.data import MANIFEST, Sample, open_dataset
 from p2r_ros.evaluation import detect, evaluation_examples, ground_truth, score
 from p2r_ros.files import atomic_output, sha256_file
@@ -58,6 +58,12 @@ class ExampleSet(torch.utils.data.Dataset):
     def __getitem__(self, index: int) -> dict[str, np.ndarray]:
         rng = np.random.default_rng([self.seed, self.epoch, index])
         return make_example(self.samples[index], self.num_frames, self.augment, rng)
+
+
+def target_class_sizes(samples: list[Sample], templates: int) -> np.ndarray:
+    """class_sizes of the samples' targets: what a run records in its checkpoints for decoding."""
+    return class_sizes(np.concatenate([s.target_boxes for s in samples]),
+                       np.array([CLASS_INDEX[n] for s in samples for n in s.target_labels]), templates)
 
 
 def checkpoint_meta(preset: str, model_config: P2RNetConfig, train_config: TrainConfig,
@@ -137,9 +143,7 @@ def train(data: str | Path, preset: str, out: str | Path, split_level: str = 's1
         raise ValueError(f'{out} is not empty; pass --resume to continue the run there')
     # What names the training data in every checkpoint, the manifest hash read once, and the
     # typical sizes of its targets per class, which decoding fits boxes to (decode_boxes).
-    sizes = class_sizes(np.concatenate([s.target_boxes for s in train_samples]),
-                        np.array([CLASSES.index(n) for s in train_samples for n in s.target_labels]),
-                        decode_config.size_templates)
+    sizes = target_class_sizes(train_samples, decode_config.size_templates)
     data_info = {'manifest_sha256': sha256_file(data / MANIFEST), 'train_sequences': len(train_samples),
                  'val_sequences': len(val_samples), 'init': None if init is None else str(init),
                  'class_sizes': sizes_to_json(sizes)}

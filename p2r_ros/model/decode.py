@@ -27,7 +27,7 @@ from typing import ClassVar
 import numpy as np
 import torch
 
-from p2r_ros.classes import CLASSES, FLOOR_CLASSES, NUM_CLASSES
+from p2r_ros.classes import CLASS_INDEX, CLASSES, FLOOR_CLASSES, NUM_CLASSES
 from p2r_ros.geometry import boxes_near_points, check_iou_threshold, nms, wrap_angle
 from p2r_ros.model.p2rnet import BoxOutputs, PresetSection
 
@@ -167,7 +167,7 @@ def sizes_from_json(mapping: dict[str, list[list[float]]]) -> np.ndarray:
         if not all(np.shape(row) == (3,) and all(isinstance(v, int | float) and v > 0 for v in row)
                    for row in rows):
             raise ValueError(f'class_sizes[{name!r}] must be triples of positive sizes, got {rows!r}')
-        sizes[CLASSES.index(name)] = rows
+        sizes[CLASS_INDEX[name]] = rows
     return sizes
 
 
