@@ -55,18 +55,18 @@ def in_truth_frame(boxes: np.ndarray, truth: np.ndarray) -> tuple[np.ndarray, np
 
 
 def with_true_axes(boxes: np.ndarray, truth: np.ndarray, axes: list[int]) -> np.ndarray:
-    """Boxes whose centre coordinates along `axes` of the nearest true box's frame are made true."""
+    """Boxes whose centre coordinates along `axes` (0, 1) of the nearest true box's frame are made
+    true; the height stays the box's own.
+    """
     out = boxes.copy()
     if not len(out) or not len(truth) or not axes:
         return out
     nearest, local = in_truth_frame(out, truth)
     local[:, axes] = 0.0
-    local[:, 2] = out[:, 2] - truth[nearest, 2]  # keep the height
     yaw = truth[nearest, 6]
     c, s = np.cos(yaw), np.sin(yaw)
     out[:, 0] = truth[nearest, 0] + c * local[:, 0] - s * local[:, 1]
     out[:, 1] = truth[nearest, 1] + s * local[:, 0] + c * local[:, 1]
-    out[:, 2] = truth[nearest, 2] + local[:, 2]
     return out
 
 
