@@ -19,6 +19,7 @@ model:
   num_modes: 100            # P
   num_draws: 100            # N_s: draws averaged into one sampled hypothesis (the top of the
                             # paper's 1-100; fewer left every hypothesis worse than the ML layout)
+  scene_context: false      # as the paper: proposals see only their votes
 train:
   batch_size: 8
   lr: 1.0e-3

@@ -23,6 +23,7 @@ model:
   num_modes: 50             # P
   num_draws: 100            # N_s: draws averaged into one sampled hypothesis (the top of the
                             # paper's 1-100; fewer left every hypothesis worse than the ML layout)
+  scene_context: true       # whole-window features added to each proposal's (not in the paper)
 train:
   # One epoch of 2000 training sequences is 250 steps, ~70 s on 2 cores: 60 epochs is ~1.2 h of
   # steps, ~1.5 h with data loading and validation. Scale epochs with the dataset size.

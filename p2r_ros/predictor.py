@@ -50,7 +50,8 @@ class Predictor:
         """The shipped default weights, or a checkpoint NAME(.json|.safetensors)."""
         path = DEFAULT_WEIGHTS if path is None else Path(path)
         tensors, meta = load_checkpoint(path)
-        model = P2RNet(P2RNetConfig.from_mapping(meta['model'], 'checkpoint model'))
+        config = P2RNetConfig.from_mapping({**P2RNetConfig.LEGACY, **meta['model']}, 'checkpoint model')
+        model = P2RNet(config)
         try:
             model.load_state_dict(model_tensors(tensors))
         except RuntimeError as error:

@@ -166,10 +166,15 @@ def train(data: str | Path, preset: str, out: str | Path, split_level: str = 's1
         # (num_frames, num_seeds, num_draws, ...) may differ: a fine-tune to a new timeline.
         tensors, _ = load_checkpoint(init)
         try:
-            model.load_state_dict(model_tensors(tensors))
-        except RuntimeError as error:
+            missing, unexpected = model.load_state_dict(model_tensors(tensors), strict=False)
+        except RuntimeError as error:  # a tensor of another shape
             raise ValueError(f'--init {init} does not fit preset {preset!r}: '
                              f'{str(error).splitlines()[0]}') from None
+        # Weights from before the scene context (session 9) leave it at its zero start.
+        misfits = sorted(unexpected) + [name for name in missing if not name.startswith('scene.')]
+        if misfits:
+            raise ValueError(f'--init {init} does not fit preset {preset!r}: it lacks or adds '
+                             f'{", ".join(misfits[:4])}{" ..." if len(misfits) > 4 else ""}')
     # A shorter or longer run than the preset's keeps the shape of its schedule.
     scale = epochs / train_config.epochs
     milestones = sorted({round(m * scale) for m in train_config.milestones} - {0}) or [epochs]

@@ -113,6 +113,17 @@ def test_a_checkpoint_older_than_a_decode_setting_takes_it_from_its_preset(predi
         Predictor.load(tmp_path / 'bare')
 
 
+def test_a_checkpoint_older_than_the_scene_context_loads_without_it(predictor, demo, tmp_path):
+    model = {k: v for k, v in predictor.meta['model'].items() if k != 'scene_context'}
+    weights = {k: v for k, v in predictor.model.state_dict().items() if not k.startswith('scene.')}
+    meta = {'model': model, 'decode': predictor.decode_config.__dict__.copy()}
+    save_checkpoint(tmp_path / 'old', weights, meta)
+    old = Predictor.load(tmp_path / 'old')
+    assert not old.model.config.scene_context and old.model.scene is None
+    # The untrained predictor's scene context starts at zero: the same layout either way.
+    assert old.predict(demo, threshold=0.0) == predictor.predict(demo, threshold=0.0)
+
+
 def test_a_checkpoint_carries_its_class_sizes_into_decoding(predictor, demo, tmp_path):
     meta = {'model': predictor.meta['model'], 'decode': predictor.decode_config.__dict__.copy(),
             'data': {'class_sizes': {'chair': [[0.5, 0.5, 0.9]]}}}

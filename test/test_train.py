@@ -4,8 +4,9 @@ import json
 
 import numpy as np
 import pytest
+import torch
 
-from p2r_ros.checkpoint import load_checkpoint
+from p2r_ros.checkpoint import load_checkpoint, save_checkpoint
 from p2r_ros.classes import CLASSES
 from p2r_ros.cli import main
 from p2r_ros.data import open_dataset
@@ -111,6 +112,13 @@ def test_init_starts_from_earlier_weights_of_the_same_preset(tiny_data, tmp_path
     assert meta['data']['init'] == str(first / 'best')
     assert main(['train', '--out', str(tmp_path / 'third'), '--init', str(first / 'best'),
                  '--preset', 'paper', *args]) == 1
+    # Weights from before the scene context start it at zero; a foreign tensor is refused.
+    tensors, meta = load_checkpoint(first / 'best')
+    before = {k: v for k, v in tensors.items() if not k.startswith('scene.')}
+    save_checkpoint(tmp_path / 'before', before, meta)
+    assert main(['train', '--out', str(tmp_path / 'fourth'), '--init', str(tmp_path / 'before'), *args]) == 0
+    save_checkpoint(tmp_path / 'foreign', {**tensors, 'extra.weight': torch.zeros(2)}, meta)
+    assert main(['train', '--out', str(tmp_path / 'fifth'), '--init', str(tmp_path / 'foreign'), *args]) == 1
 
 
 def test_lr_replaces_the_presets_starting_rate(tiny_data, tmp_path):

@@ -140,6 +140,11 @@ class P2RNetConfig(PresetSection):
     head_channels: int
     num_modes: int
     num_draws: int
+    scene_context: bool  # proposals also see the whole window's pooled features (not in the paper)
+
+    # Fields newer than some saved checkpoints, with the value that rebuilds the network those
+    # checkpoints were trained as (Predictor.load fills them in when a checkpoint lacks them).
+    LEGACY: ClassVar[dict[str, object]] = {'scene_context': False}
 
     def __post_init__(self) -> None:
         """Reject sizes the network cannot be built with, naming the field."""
@@ -629,6 +634,15 @@ class P2RNet(nn.Module):
         self.vote = _mlp([d2, d2, d2, 3 + d2])
         # Vote aggregation: shared MLP (ReLU, no BN) before the max-pool over each ball.
         self.aggregate = nn.Sequential(nn.Linear(d2, d2), nn.ReLU(), nn.Linear(d2, d2), nn.ReLU())
+        # Scene context: the window's max-pooled frame features, added to every proposal's, so that
+        # a proposal's class can follow from the rest of the activity (a tall reach among kitchen
+        # interactions is more likely a fridge than a bookshelf). The last layer starts at zero,
+        # so a network without it can be fine-tuned into one that starts out computing the same.
+        self.scene = None
+        if c.scene_context:
+            self.scene = nn.Sequential(nn.Linear(d2, d2), nn.ReLU(), nn.Linear(d2, d2))
+            nn.init.zeros_(self.scene[-1].weight)
+            nn.init.zeros_(self.scene[-1].bias)
         # Heads.
         self.objectness_class = _mlp([d2, h, h, 2 + NUM_CLASSES])
         self.center = MixtureDecoder(d2, h, c.num_modes, _initial_centre_modes(c.num_modes))
@@ -700,6 +714,8 @@ class P2RNet(nn.Module):
         for layer in rest:
             grouped = layer(grouped)
         proposal = grouped.amax(dim=2)  # (B, S, d2)
+        if self.scene is not None:
+            proposal = proposal + self.scene(features.amax(dim=1))[:, None]
         heads = self.objectness_class(proposal)
         return Encoding(
             root=root, seed_index=seeds, seed_skeleton=_gather(joints, seeds),
