@@ -1,8 +1,9 @@
 """Turning a pose window into what the model sees, the same way in training and at inference.
 
-The model sees T frames spaced uniformly in time over the window, every joint present, the floor at
-z = 0 and the trajectory centred horizontally on the origin. The offset taken out here is put back
-on the predicted boxes, so callers never see the model's frame.
+The model sees T frames spaced uniformly in time over the window (each the mean of the source
+frames around its time), every joint present, the floor at z = 0 and the trajectory centred
+horizontally on the origin. The offset taken out here is put back on the predicted boxes, so
+callers never see the model's frame.
 """
 
 import numpy as np
@@ -63,6 +64,27 @@ def resample_uniform(joints: np.ndarray, times_s: np.ndarray, num_frames: int) -
     return (1.0 - w) * joints[left] + w * joints[right]
 
 
+def resample_average(joints: np.ndarray, times_s: np.ndarray, num_frames: int) -> np.ndarray:
+    """(num_frames, 22, 3): at each uniform time, the mean of the source frames within half a model
+    frame period of it (the window shrinks at the two ends to stay centred), or the linear
+    interpolation where fewer than two frames fall that close (a source slower than the model).
+
+    A 2-minute window becomes 128 model frames, about one a second, so a 30-120 Hz tracker puts
+    30-120 frames into each. Interpolating two of them would pass their per-frame jitter on in
+    full; their mean cuts white noise by the square root of their number (docs/RESULTS.md, "Input
+    unlike the generator's").
+    """
+    uniform = np.linspace(times_s[0], times_s[-1], num_frames)
+    period = (times_s[-1] - times_s[0]) / (num_frames - 1)
+    half = np.minimum(np.minimum(uniform - times_s[0], times_s[-1] - uniform), period / 2.0)
+    lo = np.searchsorted(times_s, uniform - half, side='left')
+    hi = np.searchsorted(times_s, uniform + half, side='right')
+    sums = np.concatenate([np.zeros((1, *joints.shape[1:])), np.cumsum(joints, axis=0, dtype=np.float64)])
+    count = hi - lo
+    mean = (sums[hi] - sums[lo]) / np.maximum(count, 1)[:, None, None]
+    return np.where((count >= 2)[:, None, None], mean, resample_uniform(joints, times_s, num_frames))
+
+
 def estimate_floor(joints: np.ndarray) -> float:
     """Floor height from where the feet are lowest (robust to a few glitched frames)."""
     lowest = joints[:, FOOT_JOINTS, 2].min(axis=1)
@@ -96,6 +118,6 @@ def model_input(
     # A complete window is resampled as it is: the same float64 result without a float64 copy of
     # every stored frame (a 2-minute window's 0.3 ms).
     filled = joints if mask.all() else fill_missing(joints, mask)
-    resampled = resample_uniform(filled, times_s, num_frames)
+    resampled = resample_average(filled, times_s, num_frames)
     offset = window_offset(resampled, floor)
     return (resampled - offset).astype(np.float32), mask[frame_picks(times_s, num_frames)], offset

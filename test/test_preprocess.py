@@ -7,6 +7,7 @@ from p2r_ros.preprocess import (
     fill_missing,
     frame_picks,
     model_input,
+    resample_average,
     resample_uniform,
 )
 from p2r_ros.skeleton import JOINT_INDEX, PARENTS
@@ -55,6 +56,28 @@ def test_uniform_resampling_is_exact_on_linear_motion():
     joints[..., 0] = 2.0 * times[:, None]  # 2 m/s along x
     out = resample_uniform(joints, times, 11)
     np.testing.assert_allclose(out[:, 0, 0], 2.0 * np.linspace(0, 1, 11), atol=1e-12)
+
+
+def test_averaged_resampling_follows_linear_motion_and_cuts_per_frame_noise():
+    times = np.arange(1800) / 30.0  # a minute at 30 Hz
+    joints = np.zeros((1800, 22, 3))
+    joints[..., 0] = 2.0 * times[:, None]
+    out = resample_average(joints, times, 16)
+    uniform = np.linspace(0, times[-1], 16)
+    # A window's frames are symmetric about its time to within one source period.
+    np.testing.assert_allclose(out[:, 0, 0], 2.0 * uniform, atol=2.0 / 30.0)
+    np.testing.assert_array_equal(out[[0, -1]], joints[[0, -1]])  # the ends are not pulled inwards
+    noise = np.random.default_rng(0).normal(0.0, 0.03, joints.shape)
+    averaged = resample_average(joints + noise, times, 16) - out
+    interpolated = resample_uniform(joints + noise, times, 16) - resample_uniform(joints, times, 16)
+    # About 120 frames per model frame: the noise falls about 11-fold, except at the two ends.
+    assert averaged[1:-1].std() < 0.03 / 5 < 0.03 / 2 < interpolated.std()
+
+
+def test_averaged_resampling_interpolates_a_source_slower_than_the_model():
+    times = np.array([0.0, 0.1, 0.35, 1.0])
+    joints = np.random.default_rng(1).normal(size=(4, 22, 3))
+    np.testing.assert_array_equal(resample_average(joints, times, 11), resample_uniform(joints, times, 11))
 
 
 def test_floor_is_found_from_the_feet():
