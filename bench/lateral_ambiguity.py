@@ -18,12 +18,11 @@ then mAP of the ML layout with the true lateral position, the true depth positio
 """
 
 import numpy as np
-from validation_part import load_validation, ml_outputs
+from validation_part import load_samples, ml_outputs, validation_parser
 
 from p2r_ros import metrics
 from p2r_ros.classes import CLASS_INDEX, CLASSES
-from p2r_ros.data import open_dataset
-from p2r_ros.evaluation import ground_truth
+from p2r_ros.evaluation import evaluation_examples, ground_truth
 from p2r_ros.geometry import distance_to_boxes, points_to_box_frames
 from p2r_ros.model import decode_boxes
 
@@ -87,9 +86,10 @@ def model_errors(found: list, truth: list[metrics.GroundTruth]) -> tuple[np.ndar
 
 def main() -> None:
     """Print the per-class table and the true-axis mAPs."""
-    args, predictor, examples = load_validation(__doc__.splitlines()[0])
-    part = open_dataset(args.data, args.split)
-    touch_labels, touch = touch_offsets([part[k] for k in range(len(part))])
+    args = validation_parser(__doc__.splitlines()[0]).parse_args()
+    predictor, samples = load_samples(args)
+    examples = evaluation_examples(samples, predictor.num_frames)
+    touch_labels, touch = touch_offsets(samples)
     truth = ground_truth(examples)
     outputs = ml_outputs(predictor, examples)
     config, sizes = predictor.decode_config, predictor.class_sizes

@@ -10,16 +10,12 @@ of real recordings. The boxes are decoded as shipped (class fit included).
     OMP_NUM_THREADS=2 .venv/bin/python bench/robustness.py --data data/generated/v1 [--every 2]
 """
 
-import argparse
 from dataclasses import replace
 
 import numpy as np
-from validation_part import fill_class_sizes, ml_outputs, score_decoding
+from validation_part import load_samples, score_examples, validation_parser
 
 from p2r_ros.augment import AugmentConfig, make_example
-from p2r_ros.data import open_dataset
-from p2r_ros.evaluation import ground_truth
-from p2r_ros.predictor import Predictor
 
 CLEAN = AugmentConfig.none()
 VARIANTS: tuple[tuple[str, AugmentConfig], ...] = (
@@ -39,24 +35,15 @@ VARIANTS: tuple[tuple[str, AugmentConfig], ...] = (
 
 def main() -> None:
     """Print mAP@0.25 and mAP@0.5 per variant."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--data', required=True)
-    parser.add_argument('--checkpoint', default=None, help='default: the shipped weights')
-    parser.add_argument('--split', default='s1/val')
-    parser.add_argument('--every', type=int, default=1, help='score every n-th sequence')
-    args = parser.parse_args()
-    predictor = Predictor.load(args.checkpoint)
-    fill_class_sizes(predictor, args.data)
-    part = open_dataset(args.data, args.split)
-    samples = [part[k] for k in range(0, len(part), args.every)]
+    args = validation_parser(__doc__.splitlines()[0]).parse_args()
+    predictor, samples = load_samples(args)
     print(f'{len(samples)} sequences of {args.split}')
     print('| input | mAP@0.25 | mAP@0.5 |\n|---|---|---|')
     for name, config in VARIANTS:
         # Seeded per sequence, as evaluation_examples: every run draws the same.
         examples = [make_example(s, predictor.num_frames, config, np.random.default_rng(s.sequence_id))
                     for s in samples]
-        result = score_decoding(ml_outputs(predictor, examples), ground_truth(examples),
-                                predictor.decode_config, predictor.class_sizes)
+        result = score_examples(predictor, examples)
         print(f'| {name} | {100 * result[0.25].mean_ap:.1f} | {100 * result[0.5].mean_ap:.1f} |', flush=True)
 
 

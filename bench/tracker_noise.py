@@ -9,16 +9,12 @@ window then holds many noisy source frames per model frame, which is what resamp
     OMP_NUM_THREADS=2 .venv/bin/python bench/tracker_noise.py --data data/generated/v1 [--every 2]
 """
 
-import argparse
-
 import numpy as np
-from validation_part import fill_class_sizes, ml_outputs, score_decoding
+from validation_part import load_samples, score_examples, validation_parser
 
 from p2r_ros.augment import pad_ground_truth
 from p2r_ros.classes import CLASS_INDEX
-from p2r_ros.data import Sample, open_dataset
-from p2r_ros.evaluation import ground_truth
-from p2r_ros.predictor import Predictor
+from p2r_ros.data import Sample
 from p2r_ros.preprocess import model_input, resample_uniform
 
 
@@ -37,24 +33,16 @@ def tracker_example(sample: Sample, rate: float, noise_m: float, num_frames: int
 
 def main() -> None:
     """Print mAP@0.25 and mAP@0.5 per noise level."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--data', required=True)
-    parser.add_argument('--checkpoint', default=None, help='default: the shipped weights')
-    parser.add_argument('--split', default='s1/val')
-    parser.add_argument('--every', type=int, default=1, help='score every n-th sequence')
+    parser = validation_parser(__doc__.splitlines()[0])
     parser.add_argument('--rate', type=float, default=30.0, help='source rate, Hz')
     parser.add_argument('--noise', type=float, nargs='+', default=[0.0, 0.03, 0.05], help='std, m')
     args = parser.parse_args()
-    predictor = Predictor.load(args.checkpoint)
-    fill_class_sizes(predictor, args.data)
-    part = open_dataset(args.data, args.split)
-    samples = [part[k] for k in range(0, len(part), args.every)]
+    predictor, samples = load_samples(args)
     print(f'{len(samples)} sequences of {args.split} at {args.rate:g} Hz')
     print('| joint noise per source frame | mAP@0.25 | mAP@0.5 |\n|---|---|---|')
     for noise in args.noise:
         examples = [tracker_example(s, args.rate, noise, predictor.num_frames) for s in samples]
-        result = score_decoding(ml_outputs(predictor, examples), ground_truth(examples),
-                                predictor.decode_config, predictor.class_sizes)
+        result = score_examples(predictor, examples)
         print(f'| {100 * noise:g} cm | {100 * result[0.25].mean_ap:.1f} | {100 * result[0.5].mean_ap:.1f} |',
               flush=True)
 

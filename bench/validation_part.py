@@ -9,8 +9,8 @@ import numpy as np
 import torch
 
 from p2r_ros import metrics
-from p2r_ros.data import open_dataset
-from p2r_ros.evaluation import _batches, evaluation_examples
+from p2r_ros.data import Sample, open_dataset
+from p2r_ros.evaluation import _batches, evaluation_examples, ground_truth
 from p2r_ros.model import BoxOutputs, DecodeConfig, decode_boxes
 from p2r_ros.predictor import Predictor
 from p2r_ros.train import target_class_sizes
@@ -31,19 +31,29 @@ def fill_class_sizes(predictor: Predictor, data: str) -> None:
         predictor.class_sizes = training_class_sizes(data, predictor.decode_config.size_templates)
 
 
-def load_validation(description: str) -> tuple[argparse.Namespace, Predictor, list[dict]]:
-    """Parse --data, --checkpoint and --split; the predictor (fill_class_sizes) and the split's
-    un-augmented examples.
-    """
+def validation_parser(description: str) -> argparse.ArgumentParser:
+    """--data, --checkpoint, --split and --every, which every validation bench takes."""
     parser = argparse.ArgumentParser(description=description)
     parser.add_argument('--data', required=True)
     parser.add_argument('--checkpoint', default=None, help='default: the shipped weights')
     parser.add_argument('--split', default='s1/val')
-    args = parser.parse_args()
+    parser.add_argument('--every', type=int, default=1, help='score every n-th sequence')
+    return parser
+
+
+def load_samples(args: argparse.Namespace) -> tuple[Predictor, list[Sample]]:
+    """The predictor (fill_class_sizes) and every args.every-th sequence of args.split."""
     predictor = Predictor.load(args.checkpoint)
     fill_class_sizes(predictor, args.data)
     part = open_dataset(args.data, args.split)
-    return args, predictor, evaluation_examples([part[k] for k in range(len(part))], predictor.num_frames)
+    return predictor, [part[k] for k in range(0, len(part), args.every)]
+
+
+def load_validation(description: str) -> tuple[argparse.Namespace, Predictor, list[dict]]:
+    """The parsed validation_parser arguments, the predictor and the split's un-augmented examples."""
+    args = validation_parser(description).parse_args()
+    predictor, samples = load_samples(args)
+    return args, predictor, evaluation_examples(samples, predictor.num_frames)
 
 
 @torch.no_grad()
@@ -62,3 +72,9 @@ def score_decoding(outputs: list[tuple[BoxOutputs, torch.Tensor]], truth: list[m
     found = [metrics.Detections(d.boxes, d.labels, d.scores) for out, root in outputs
              for d in decode_boxes(out, root, config, 'evaluate', sizes=sizes)]
     return metrics.evaluate(found, truth)
+
+
+def score_examples(predictor: Predictor, examples: list[dict]) -> dict[float, metrics.DetectionResult]:
+    """metrics.evaluate of the predictor's maximum-likelihood layouts of examples, decoded as shipped."""
+    return score_decoding(ml_outputs(predictor, examples), ground_truth(examples), predictor.decode_config,
+                          predictor.class_sizes)
