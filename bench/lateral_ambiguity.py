@@ -18,12 +18,12 @@ then mAP of the ML layout with the true lateral position, the true depth positio
 """
 
 import numpy as np
-from validation_part import load_samples, ml_outputs, validation_parser
+from validation_part import load_samples, ml_outputs, nearest_truth, validation_parser
 
 from p2r_ros import metrics
 from p2r_ros.classes import CLASS_INDEX, CLASSES
 from p2r_ros.evaluation import evaluation_examples, ground_truth
-from p2r_ros.geometry import distance_to_boxes, points_to_box_frames
+from p2r_ros.geometry import distance_to_boxes, points_to_box_frames, yaw_rotation
 from p2r_ros.model import decode_boxes
 
 AXES = {'lateral': 1, 'depth': 0}  # box-frame axes: +x is the front (depth), y across it
@@ -46,13 +46,6 @@ def touch_offsets(samples: list) -> tuple[np.ndarray, np.ndarray]:
     return np.array(labels), np.array(offsets)
 
 
-def in_truth_frame(boxes: np.ndarray, truth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Index of the nearest (xy) true box of each box, and each box's centre in that box's frame."""
-    nearest = np.linalg.norm(boxes[:, None, :2] - truth[None, :, :2], axis=-1).argmin(axis=1)
-    local = points_to_box_frames(boxes[:, :3], truth)[np.arange(len(boxes)), nearest]
-    return nearest, local
-
-
 def with_true_axes(boxes: np.ndarray, truth: np.ndarray, axes: list[int]) -> np.ndarray:
     """Boxes whose centre coordinates along `axes` (0, 1) of the nearest true box's frame are made
     true; the height stays the box's own.
@@ -60,12 +53,10 @@ def with_true_axes(boxes: np.ndarray, truth: np.ndarray, axes: list[int]) -> np.
     out = boxes.copy()
     if not len(out) or not len(truth) or not axes:
         return out
-    nearest, local = in_truth_frame(out, truth)
+    nearest = nearest_truth(out, truth)
+    local = points_to_box_frames(out[:, :3], truth)[np.arange(len(out)), nearest, :2]
     local[:, axes] = 0.0
-    yaw = truth[nearest, 6]
-    c, s = np.cos(yaw), np.sin(yaw)
-    out[:, 0] = truth[nearest, 0] + c * local[:, 0] - s * local[:, 1]
-    out[:, 1] = truth[nearest, 1] + s * local[:, 0] + c * local[:, 1]
+    out[:, :2] = truth[nearest, :2] + np.einsum('nij,nj->ni', yaw_rotation(truth[nearest, 6]), local)
     return out
 
 

@@ -19,13 +19,11 @@ import torch
 from validation_part import fill_class_sizes
 
 from p2r_ros import metrics
-from p2r_ros.classes import CLASSES
+from p2r_ros.classes import CLASS_INDEX, CLASSES
 from p2r_ros.data import open_dataset
 from p2r_ros.evaluation import detect, evaluation_examples, ground_truth
 from p2r_ros.geometry import box_iou, wrap_angle
 from p2r_ros.predictor import Predictor
-
-CLASS_ID = {name: i for i, name in enumerate(CLASSES)}
 
 
 def median_log_sizes(data: str, every: int) -> np.ndarray:
@@ -35,7 +33,7 @@ def median_log_sizes(data: str, every: int) -> np.ndarray:
     for k in range(0, len(train), every):
         sample = train[k]
         for box, label in zip(sample.target_boxes, sample.target_labels, strict=True):
-            logs[CLASS_ID[label]].append(np.log(box[3:6]))
+            logs[CLASS_INDEX[label]].append(np.log(box[3:6]))
     return np.array([np.median(rows, axis=0) for rows in logs])
 
 

@@ -13,7 +13,7 @@ first is what a perfect estimate of that part alone could give.
 from dataclasses import replace
 
 import numpy as np
-from validation_part import load_validation, ml_outputs
+from validation_part import load_validation, ml_outputs, nearest_truth
 
 from p2r_ros import metrics
 from p2r_ros.evaluation import ground_truth
@@ -29,7 +29,7 @@ def with_truth(boxes: np.ndarray, truth: np.ndarray, parts: tuple[str, ...]) -> 
     out = boxes.copy()
     if not len(out) or not len(truth) or not parts:
         return out
-    nearest = np.linalg.norm(out[:, None, :2] - truth[None, :, :2], axis=-1).argmin(axis=1)
+    nearest = nearest_truth(out, truth)
     columns = [c for part in parts for c in COLUMNS[part]]
     out[:, columns] = truth[nearest][:, columns]
     return out

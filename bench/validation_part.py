@@ -56,6 +56,11 @@ def load_validation(description: str) -> tuple[argparse.Namespace, Predictor, li
     return args, predictor, evaluation_examples(samples, predictor.num_frames)
 
 
+def nearest_truth(boxes: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """(N,) index of the true box (M, 7) whose centre is nearest each box's (N, 7) in xy."""
+    return np.linalg.norm(boxes[:, None, :2] - truth[None, :, :2], axis=-1).argmin(axis=1)
+
+
 @torch.no_grad()
 def ml_outputs(predictor: Predictor, examples: list[dict]) -> list[tuple[BoxOutputs, torch.Tensor]]:
     """(maximum-likelihood outputs, root) of every batch: encoded once, decoded per variant."""
