@@ -17,8 +17,8 @@ import time
 import numpy as np
 import torch
 
-from p2r_ros.predictor import Predictor
-from p2r_ros.trajectory import Trajectory
+from p2r_ros.core.trajectory import Trajectory
+from p2r_ros.inference.predictor import Predictor
 
 NEIGHBOURS = {
     'alone': None,

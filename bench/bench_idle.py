@@ -15,8 +15,8 @@ import numpy as np
 import torch
 from compare_checkpoints import bag_windows
 
-from p2r_ros.predictor import Predictor
-from p2r_ros.resources import share_path
+from p2r_ros.core.resources import share_path
+from p2r_ros.inference.predictor import Predictor
 
 
 def main() -> None:

@@ -19,9 +19,9 @@ import time
 import numpy as np
 import torch
 
+from p2r_ros.core.trajectory import Trajectory
+from p2r_ros.inference.predictor import Predictor
 from p2r_ros.model import LossConfig, P2RNet, P2RNetConfig, TrainConfig, compute_loss, count_parameters
-from p2r_ros.predictor import Predictor
-from p2r_ros.trajectory import Trajectory
 
 
 def walking_window(seconds: float = 120.0, fps: float = 5.0) -> Trajectory:

@@ -26,12 +26,13 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.serialization import serialize_message
 from visualization_msgs.msg import MarkerArray
 
-from p2r_ros.data import open_dataset
-from p2r_ros.markers import stamp_from_msg
-from p2r_ros.node import DIAGNOSTICS_TOPIC, LAYOUT_TOPIC, POSES_TOPIC
-from p2r_ros.recording import pose_array, resample_to_rate
+from p2r_ros.bags.recording import resample_to_rate
+from p2r_ros.core.trajectory import Trajectory
+from p2r_ros.messages.markers import stamp_from_msg
+from p2r_ros.messages.poses import pose_array
+from p2r_ros.messages.topics import DIAGNOSTICS_TOPIC, LAYOUT_TOPIC, POSES_TOPIC
 from p2r_ros.synth.dataset import default_options, generate_dataset
-from p2r_ros.trajectory import Trajectory
+from p2r_ros.training.data import open_dataset
 
 ROOT = Path(__file__).resolve().parents[1]
 TICKS = os.sysconf('SC_CLK_TCK')

@@ -17,19 +17,19 @@ from pathlib import Path
 
 import torch
 
-import p2r_ros.offline
-from p2r_ros.bag import read_messages
+import p2r_ros.bags.offline
+from p2r_ros.bags.bag import read_messages
+from p2r_ros.bags.offline import process_bag
+from p2r_ros.core.resources import share_path
+from p2r_ros.inference.predictor import Predictor
+from p2r_ros.messages.topics import RECORDED_POSES_TOPIC
 from p2r_ros.model import P2RNet
-from p2r_ros.offline import process_bag
-from p2r_ros.params import defaults
-from p2r_ros.predictor import Predictor
-from p2r_ros.recording import POSES_TOPIC
-from p2r_ros.resources import share_path
+from p2r_ros.streaming.params import defaults
 
 
 def duration_s(bag: Path) -> float:
     """Span of the recording's log times."""
-    times = [m.log_time_ns for m in read_messages(bag, [POSES_TOPIC])]
+    times = [m.log_time_ns for m in read_messages(bag, [RECORDED_POSES_TOPIC])]
     return (times[-1] - times[0]) / 1e9
 
 
@@ -43,12 +43,12 @@ def timed_stages() -> collections.Counter:
     stages = [(Predictor, '_encode', 'encoder (with resampling)'),
               (Predictor, '_layouts', 'decoding and NMS (ML + samples)'),
               (P2RNet, 'decode_samples', 'sample draws'),
-              (p2r_ros.offline, 'sample_markers', 'sample markers'),
-              (p2r_ros.offline, 'layout_markers', 'layout markers'),
-              (p2r_ros.offline, 'serialize_markers', 'marker serialisation'),
-              (p2r_ros.offline.BagWriter, 'write_raw', 'bag writing'),
-              (p2r_ros.offline.LayoutStream, 'add', 'pose conversion and window'),
-              (p2r_ros.offline, 'parse_pose_array', 'pose parsing')]
+              (p2r_ros.bags.offline, 'sample_markers', 'sample markers'),
+              (p2r_ros.bags.offline, 'layout_markers', 'layout markers'),
+              (p2r_ros.bags.offline, 'serialize_markers', 'marker serialisation'),
+              (p2r_ros.bags.offline.BagWriter, 'write_raw', 'bag writing'),
+              (p2r_ros.bags.offline.LayoutStream, 'add', 'pose conversion and window'),
+              (p2r_ros.bags.offline, 'parse_pose_array', 'pose parsing')]
     for owner, name, label in stages:
         inner = getattr(owner, name)
 
@@ -81,7 +81,7 @@ def main() -> None:
         spent = timed_stages()
         with tempfile.TemporaryDirectory() as tmp:
             began = time.perf_counter()
-            result = process_bag(args.bag, POSES_TOPIC, predictor, defaults(), progress=False,
+            result = process_bag(args.bag, RECORDED_POSES_TOPIC, predictor, defaults(), progress=False,
                                  out_bag=Path(tmp) / 'out.mcap')
             total = time.perf_counter() - began
         ticks = len(result.predictions)
@@ -100,7 +100,7 @@ def main() -> None:
         for _ in range(args.repeats):
             with tempfile.TemporaryDirectory() as tmp:
                 began = time.perf_counter()
-                result = process_bag(args.bag, POSES_TOPIC, predictor, values, progress=False,
+                result = process_bag(args.bag, RECORDED_POSES_TOPIC, predictor, values, progress=False,
                                      out_bag=Path(tmp) / 'out.mcap' if write else None, workers=workers)
                 best = min(best, time.perf_counter() - began)
         print(f'threads={threads} workers={workers} samples={samples} out_bag={write}: '

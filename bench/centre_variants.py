@@ -14,10 +14,10 @@ from dataclasses import replace
 import torch
 from validation_part import load_validation
 
-from p2r_ros import metrics
-from p2r_ros.evaluation import _batches, ground_truth
 from p2r_ros.model import decode_boxes
 from p2r_ros.model.p2rnet import _gather, ball_centroids, ball_query
+from p2r_ros.training import metrics
+from p2r_ros.training.evaluation import _batches, ground_truth
 
 
 def main() -> None:
@@ -49,7 +49,7 @@ def main() -> None:
     print(f'{len(examples)} sequences of {args.split}')
     print('| proposal centre | mAP@0.25 | mAP@0.5 |\n|---|---|---|')
     for name, detections in found.items():
-        result = metrics.evaluate([metrics.Detections(d.boxes, d.labels, d.scores) for d in detections],
+        result = metrics.evaluate([metrics.ScoredBoxes(d.boxes, d.labels, d.scores) for d in detections],
                                   truth)
         print(f'| {name} | {100 * result[0.25].mean_ap:.1f} | {100 * result[0.5].mean_ap:.1f} |')
 

@@ -14,16 +14,17 @@ import time
 import numpy as np
 import torch
 
-from p2r_ros.bag import read_messages
-from p2r_ros.predictor import Predictor
-from p2r_ros.recording import POSES_TOPIC, parse_pose_array
-from p2r_ros.resources import share_path
-from p2r_ros.trajectory import Trajectory
+from p2r_ros.bags.bag import read_messages
+from p2r_ros.core.resources import share_path
+from p2r_ros.core.trajectory import Trajectory
+from p2r_ros.inference.predictor import Predictor
+from p2r_ros.messages.poses import parse_pose_array
+from p2r_ros.messages.topics import RECORDED_POSES_TOPIC
 
 
 def bag_windows(bag: str, span_s: float, every_s: float) -> list[Trajectory]:
     """Windows of at most span_s of the bag's poses, one ending every every_s seconds."""
-    frames = [parse_pose_array(m.raw) for m in read_messages(bag, [POSES_TOPIC])]
+    frames = [parse_pose_array(m.raw) for m in read_messages(bag, [RECORDED_POSES_TOPIC])]
     stamps = np.array([stamp for stamp, _, _ in frames])
     joints = np.stack([points for _, _, points in frames])
     times = (stamps - stamps[0]) / 1e9

@@ -11,9 +11,9 @@ layout; many give hypotheses close to it. This scores 10 hypotheses per sequence
 import argparse
 from dataclasses import replace
 
-from p2r_ros.data import open_dataset
-from p2r_ros.evaluation import detect, evaluation_examples, ground_truth, score
-from p2r_ros.predictor import Predictor
+from p2r_ros.inference.predictor import Predictor
+from p2r_ros.training.data import open_dataset
+from p2r_ros.training.evaluation import detect, evaluation_examples, ground_truth, score
 
 
 def main() -> None:

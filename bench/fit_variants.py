@@ -15,7 +15,7 @@ from dataclasses import replace
 
 from validation_part import load_validation, ml_outputs, score_decoding, training_class_sizes
 
-from p2r_ros.evaluation import ground_truth
+from p2r_ros.training.evaluation import ground_truth
 
 # (templates per class, size_prior, floor_gap); templates None: the checkpoint's own.
 SETTINGS = ((None, 0.0, 0.0), (None, 0.0, 0.3), (None, 0.0, 0.5), (None, 0.0, 1.0), (None, 0.0, 10.0),

@@ -20,11 +20,11 @@ then mAP of the ML layout with the true lateral position, the true depth positio
 import numpy as np
 from validation_part import load_samples, ml_outputs, nearest_truth, validation_parser
 
-from p2r_ros import metrics
-from p2r_ros.classes import CLASS_INDEX, CLASSES
-from p2r_ros.evaluation import evaluation_examples, ground_truth
-from p2r_ros.geometry import distance_to_boxes, points_to_box_frames, yaw_rotation
+from p2r_ros.core.classes import CLASS_INDEX, CLASSES
+from p2r_ros.core.geometry import distance_to_boxes, points_to_box_frames, yaw_rotation
 from p2r_ros.model import decode_boxes
+from p2r_ros.training import metrics
+from p2r_ros.training.evaluation import evaluation_examples, ground_truth
 
 AXES = {'lateral': 1, 'depth': 0}  # box-frame axes: +x is the front (depth), y across it
 
@@ -100,7 +100,7 @@ def main() -> None:
     print('\n| true in the ML boxes | mAP@0.25 | mAP@0.5 |\n|---|---|---|')
     for name, axes in (('nothing', []), ('depth', [AXES['depth']]), ('lateral', [AXES['lateral']]),
                        ('depth and lateral', list(AXES.values()))):
-        result = metrics.evaluate([metrics.Detections(with_true_axes(d.boxes, gt.boxes, axes), d.labels,
+        result = metrics.evaluate([metrics.ScoredBoxes(with_true_axes(d.boxes, gt.boxes, axes), d.labels,
                                                       d.scores) for d, gt in zip(found, truth, strict=True)],
                                   truth)
         print(f'| {name} | {100 * result[0.25].mean_ap:.1f} | {100 * result[0.5].mean_ap:.1f} |', flush=True)

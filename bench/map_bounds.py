@@ -18,12 +18,12 @@ import numpy as np
 import torch
 from validation_part import fill_class_sizes
 
-from p2r_ros import metrics
-from p2r_ros.classes import CLASS_INDEX, CLASSES
-from p2r_ros.data import open_dataset
-from p2r_ros.evaluation import detect, evaluation_examples, ground_truth
-from p2r_ros.geometry import box_iou, wrap_angle
-from p2r_ros.predictor import Predictor
+from p2r_ros.core.classes import CLASS_INDEX, CLASSES
+from p2r_ros.core.geometry import box_iou, wrap_angle
+from p2r_ros.inference.predictor import Predictor
+from p2r_ros.training import metrics
+from p2r_ros.training.data import open_dataset
+from p2r_ros.training.evaluation import detect, evaluation_examples, ground_truth
 
 
 def median_log_sizes(data: str, every: int) -> np.ndarray:
@@ -47,7 +47,7 @@ def oracle_map(truth: list[metrics.GroundTruth], log_sizes: np.ndarray, jitter_m
         if class_size:
             boxes[:, 3:6] = np.exp(log_sizes[gt.labels])
         boxes[:, :2] += rng.normal(0.0, jitter_m, (len(boxes), 2))
-        found.append(metrics.Detections(boxes, gt.labels, np.ones(len(boxes))))
+        found.append(metrics.ScoredBoxes(boxes, gt.labels, np.ones(len(boxes))))
     return metrics.average_precision(found, truth, 0.5)
 
 

@@ -13,9 +13,9 @@ from dataclasses import replace
 import numpy as np
 from validation_part import load_validation, ml_outputs, score_decoding
 
-from p2r_ros import metrics
-from p2r_ros.evaluation import ground_truth
-from p2r_ros.geometry import nms
+from p2r_ros.core.geometry import nms
+from p2r_ros.training import metrics
+from p2r_ros.training.evaluation import ground_truth
 
 THRESHOLDS = (0.1, 0.15, 0.25, 0.35, 0.5)
 
@@ -34,7 +34,7 @@ def main() -> None:
         for gt in truth:
             scores = rng.random(len(gt.boxes))
             keep = nms(gt.boxes, scores, threshold, oriented=False)
-            kept.append(metrics.Detections(gt.boxes[keep], gt.labels[keep], scores[keep]))
+            kept.append(metrics.ScoredBoxes(gt.boxes[keep], gt.labels[keep], scores[keep]))
         oracle = metrics.average_precision(kept, truth, 0.5).mean_ap
         config = replace(predictor.decode_config, nms_iou=threshold)
         result = score_decoding(outputs, truth, config, predictor.class_sizes)

@@ -18,9 +18,9 @@ from pathlib import Path
 import numpy as np
 from shapely.geometry import Point, Polygon
 
-from p2r_ros.geometry import box_corners
-from p2r_ros.inputs import load_trajectory
-from p2r_ros.skeleton import ROOT
+from p2r_ros.core.geometry import box_corners
+from p2r_ros.core.skeleton import ROOT
+from p2r_ros.inference.inputs import load_trajectory
 
 
 def stops(pelvis: np.ndarray, fps: float, speed: float, min_stop: float) -> list[tuple[int, int]]:

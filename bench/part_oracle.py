@@ -15,9 +15,9 @@ from dataclasses import replace
 import numpy as np
 from validation_part import load_validation, ml_outputs, nearest_truth
 
-from p2r_ros import metrics
-from p2r_ros.evaluation import ground_truth
 from p2r_ros.model import decode_boxes
+from p2r_ros.training import metrics
+from p2r_ros.training.evaluation import ground_truth
 
 COLUMNS = {'xy': [0, 1], 'z': [2], 'size': [3, 4, 5], 'yaw': [6]}
 VARIANTS = ((), ('yaw',), ('z',), ('size',), ('z', 'size'), ('xy',), ('xy', 'z'), ('xy', 'yaw'),
@@ -45,7 +45,7 @@ def main() -> None:
     print(f'{len(examples)} sequences of {args.split}')
     print('| taken from the nearest ground truth | mAP@0.25 | mAP@0.5 |\n|---|---|---|')
     for parts in VARIANTS:
-        result = metrics.evaluate([metrics.Detections(with_truth(d.boxes, gt.boxes, parts), d.labels,
+        result = metrics.evaluate([metrics.ScoredBoxes(with_truth(d.boxes, gt.boxes, parts), d.labels,
                                                       d.scores) for d, gt in zip(found, truth, strict=True)],
                                   truth)
         print(f'| {", ".join(parts) or "nothing"} | {100 * result[0.25].mean_ap:.1f} | '

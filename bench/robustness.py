@@ -15,7 +15,7 @@ from dataclasses import replace
 import numpy as np
 from validation_part import load_samples, score_examples, validation_parser
 
-from p2r_ros.augment import AugmentConfig, make_example
+from p2r_ros.training.augment import AugmentConfig, make_example
 
 CLEAN = AugmentConfig.none()
 VARIANTS: tuple[tuple[str, AugmentConfig], ...] = (

@@ -21,11 +21,11 @@ from collections import defaultdict
 
 import numpy as np
 
-from p2r_ros import metrics
-from p2r_ros.classes import CLASS_INDEX
-from p2r_ros.data import open_dataset
-from p2r_ros.geometry import distance_to_boxes
-from p2r_ros.skeleton import ROOT
+from p2r_ros.core.classes import CLASS_INDEX
+from p2r_ros.core.geometry import distance_to_boxes
+from p2r_ros.core.skeleton import ROOT
+from p2r_ros.training import metrics
+from p2r_ros.training.data import open_dataset
 
 STILL_SPEED = 0.2  # m/s: the pelvis slower than this is standing, sitting or lying
 REACH = 0.8  # m from the box: within arm's reach or sitting on it
@@ -66,7 +66,7 @@ def main() -> None:
         boxes, labels = memory.get(sample.room_id, (np.zeros((0, 7)), np.zeros(0, dtype=np.int64)))
         scores = still_time_near(sample.joints, sample.fps, boxes)
         keep = scores > 0
-        found.append(metrics.Detections(boxes[keep], labels[keep], scores[keep] / (1.0 + scores[keep])))
+        found.append(metrics.ScoredBoxes(boxes[keep], labels[keep], scores[keep] / (1.0 + scores[keep])))
         truth.append(metrics.GroundTruth(sample.target_boxes.astype(np.float64),
                                          np.array([CLASS_INDEX[n] for n in sample.target_labels])))
     rooms_seen = sum(test[k].room_id in memory for k in range(len(test)))

@@ -12,10 +12,10 @@ window then holds many noisy source frames per model frame, which is what resamp
 import numpy as np
 from validation_part import load_samples, score_examples, validation_parser
 
-from p2r_ros.augment import pad_ground_truth
-from p2r_ros.classes import CLASS_INDEX
-from p2r_ros.data import Sample
-from p2r_ros.preprocess import model_input, resample_uniform
+from p2r_ros.core.classes import CLASS_INDEX
+from p2r_ros.inference.preprocess import model_input, resample_uniform
+from p2r_ros.training.augment import pad_ground_truth
+from p2r_ros.training.data import Sample
 
 
 def tracker_example(sample: Sample, rate: float, noise_m: float, num_frames: int) -> dict[str, np.ndarray]:

@@ -8,12 +8,12 @@ import argparse
 import numpy as np
 import torch
 
-from p2r_ros import metrics
-from p2r_ros.data import Sample, open_dataset
-from p2r_ros.evaluation import _batches, evaluation_examples, ground_truth
+from p2r_ros.inference.predictor import Predictor
 from p2r_ros.model import BoxOutputs, DecodeConfig, decode_boxes
-from p2r_ros.predictor import Predictor
-from p2r_ros.train import target_class_sizes
+from p2r_ros.training import metrics
+from p2r_ros.training.data import Sample, open_dataset
+from p2r_ros.training.evaluation import _batches, evaluation_examples, ground_truth
+from p2r_ros.training.train import target_class_sizes
 
 
 def training_class_sizes(data: str, templates: int, split: str = 's1/train') -> np.ndarray:
@@ -74,7 +74,7 @@ def ml_outputs(predictor: Predictor, examples: list[dict]) -> list[tuple[BoxOutp
 def score_decoding(outputs: list[tuple[BoxOutputs, torch.Tensor]], truth: list[metrics.GroundTruth],
                    config: DecodeConfig, sizes: np.ndarray | None) -> dict[float, metrics.DetectionResult]:
     """metrics.evaluate of the evaluation-mode detections that `config` and `sizes` decode."""
-    found = [metrics.Detections(d.boxes, d.labels, d.scores) for out, root in outputs
+    found = [metrics.ScoredBoxes(d.boxes, d.labels, d.scores) for out, root in outputs
              for d in decode_boxes(out, root, config, 'evaluate', sizes=sizes)]
     return metrics.evaluate(found, truth)
 

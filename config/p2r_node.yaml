@@ -1,4 +1,4 @@
-# p2r_node parameters (ARCHITECTURE §4.4). Load with
+# p2r_node parameters (docs/ARCHITECTURE.md §4.4). Load with
 #   p2r_node --ros-args --params-file config/p2r_node.yaml
 # "fixed" parameters are read once at start-up; the others can be changed while the node runs
 # (ros2 param set, or the SetParameters service); values out of range are rejected with a reason.

@@ -11,8 +11,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:  # the commands import what they need when they run, to start fast
-    from p2r_ros.layout import Prediction
-    from p2r_ros.predictor import Predictor
+    from p2r_ros.core.layout import Prediction
+    from p2r_ros.inference.predictor import Predictor
 
 
 def _generate(args: argparse.Namespace) -> None:
@@ -28,8 +28,8 @@ def _generate(args: argparse.Namespace) -> None:
 
 
 def _dataset_card(args: argparse.Namespace) -> None:
-    from p2r_ros.data import read_manifest
     from p2r_ros.synth.card import write_card
+    from p2r_ros.training.data import read_manifest
 
     root = Path(args.dataset)
     print(write_card(root, read_manifest(root)), end='')
@@ -37,7 +37,7 @@ def _dataset_card(args: argparse.Namespace) -> None:
 
 
 def _render(args: argparse.Namespace) -> None:
-    from p2r_ros.data import open_dataset
+    from p2r_ros.training.data import open_dataset
     from p2r_ros.viz import render_sample
 
     dataset = open_dataset(args.dataset, split=args.split)
@@ -48,7 +48,7 @@ def _render(args: argparse.Namespace) -> None:
 
 
 def _train(args: argparse.Namespace) -> None:
-    from p2r_ros.train import train
+    from p2r_ros.training.train import train
 
     final = train(args.data, args.preset, args.out, split_level=args.split, epochs=args.epochs,
                   resume=args.resume, seed=args.seed, max_train=args.max_train,
@@ -59,7 +59,7 @@ def _train(args: argparse.Namespace) -> None:
 
 
 def _evaluate(args: argparse.Namespace) -> None:
-    from p2r_ros.report import evaluate_checkpoint
+    from p2r_ros.training.report import evaluate_checkpoint
 
     report = evaluate_checkpoint(args.checkpoint, args.data, args.split, args.out,
                                  hypotheses=args.hypotheses, seed=args.seed,
@@ -89,7 +89,7 @@ def _check_writable(path: str | None) -> None:
 
 
 def _predict(args: argparse.Namespace) -> None:
-    from p2r_ros.predictor import Predictor
+    from p2r_ros.inference.predictor import Predictor
 
     source = Path(args.input)
     for output in (args.out, args.render):
@@ -97,7 +97,7 @@ def _predict(args: argparse.Namespace) -> None:
     if _is_bag(source):
         _predict_bag(args, Predictor.load(args.checkpoint))
         return
-    from p2r_ros.inputs import load_trajectory
+    from p2r_ros.inference.inputs import load_trajectory
 
     if args.out is None:
         raise ValueError('pass --out FILE.json for the layout')
@@ -127,10 +127,10 @@ def _set_threads(values: dict) -> None:
 
 
 def _predict_bag(args: argparse.Namespace, predictor: 'Predictor') -> None:
-    """A recording through the node's pipeline on bag time (p2r_ros/offline.py)."""
-    from p2r_ros.offline import process_bag
-    from p2r_ros.params import defaults, load_params_file
-    from p2r_ros.recording import read_ground_truth
+    """A recording through the node's pipeline on bag time (p2r_ros/bags/offline.py)."""
+    from p2r_ros.bags.offline import process_bag
+    from p2r_ros.bags.recording import read_ground_truth
+    from p2r_ros.streaming.params import defaults, load_params_file
 
     if args.out is None and args.out_bag is None:
         raise ValueError('pass --out FILE.json, --out-bag BAG, or both')
@@ -157,13 +157,13 @@ def _predict_bag(args: argparse.Namespace, predictor: 'Predictor') -> None:
 
 
 def _to_bag(args: argparse.Namespace) -> None:
-    from p2r_ros.recording import write_recording
-    from p2r_ros.trajectory import Trajectory
+    from p2r_ros.bags.recording import write_recording
+    from p2r_ros.core.trajectory import Trajectory
 
     source = Path(args.input)
     ground_truth = None
     if source.is_dir():
-        from p2r_ros.data import open_dataset
+        from p2r_ros.training.data import open_dataset
 
         if args.index is None:
             raise ValueError(f'{source} is a dataset directory: pass --index to pick a sequence')
@@ -174,7 +174,7 @@ def _to_bag(args: argparse.Namespace) -> None:
         traj = Trajectory.from_array(sample.joints, fps=sample.fps)
         ground_truth = (sample.target_boxes, sample.target_labels)
     else:
-        from p2r_ros.inputs import load_trajectory
+        from p2r_ros.inference.inputs import load_trajectory
 
         if args.index is not None:
             raise ValueError('--index picks a sequence of a dataset directory; a pose file has one')
@@ -187,12 +187,13 @@ def _to_bag(args: argparse.Namespace) -> None:
 
 def _demo(args: argparse.Namespace) -> None:
     """The bundled recordings through the node's pipeline: markers, JSON, pictures and a table."""
-    from p2r_ros.offline import process_bag
-    from p2r_ros.params import defaults
-    from p2r_ros.predictor import Predictor
-    from p2r_ros.recording import POSES_TOPIC, read_ground_truth
-    from p2r_ros.report import layout_vs_truth
-    from p2r_ros.resources import share_path
+    from p2r_ros.bags.offline import process_bag
+    from p2r_ros.bags.recording import read_ground_truth
+    from p2r_ros.core.resources import share_path
+    from p2r_ros.inference.predictor import Predictor
+    from p2r_ros.messages.topics import RECORDED_POSES_TOPIC
+    from p2r_ros.streaming.params import defaults
+    from p2r_ros.training.report import layout_vs_truth
     from p2r_ros.viz import render_prediction, render_prediction_html
 
     out = Path(args.out)
@@ -203,7 +204,7 @@ def _demo(args: argparse.Namespace) -> None:
     for bag, stem in ((Path(args.bag) if args.bag else share_path('examples', 'house_30hz.mcap'), 'layout'),
                       (share_path('examples', 'pose2room_demo_5hz.mcap'), 'pose2room')):
         print(f'{bag.name}: the p2r_node pipeline on bag time ...', flush=True)
-        result = process_bag(bag, POSES_TOPIC, predictor, values, out_bag=out / f'{stem}.mcap',
+        result = process_bag(bag, RECORDED_POSES_TOPIC, predictor, values, out_bag=out / f'{stem}.mcap',
                              force=True, progress=False)
         if result.last is None:
             raise ValueError(f'{bag}: too short for a layout')

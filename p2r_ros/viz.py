@@ -21,15 +21,15 @@ from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.patches import Polygon  # noqa: E402
 from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection  # noqa: E402
 
-from p2r_ros.classes import CLASS_COLORS  # noqa: E402
-from p2r_ros.data import Sample  # noqa: E402
-from p2r_ros.files import atomic_output  # noqa: E402
-from p2r_ros.geometry import bev_corners, box_corners, check_boxes  # noqa: E402
-from p2r_ros.layout import Layout, Prediction  # noqa: E402
-from p2r_ros.preprocess import estimate_floor, fill_missing  # noqa: E402
-from p2r_ros.skeleton import BONES, ROOT  # noqa: E402
-from p2r_ros.synth.scene import ACTIONS  # noqa: E402
-from p2r_ros.trajectory import Trajectory  # noqa: E402
+from p2r_ros.core.actions import ACTIONS  # noqa: E402
+from p2r_ros.core.classes import CLASS_COLORS  # noqa: E402
+from p2r_ros.core.files import atomic_output  # noqa: E402
+from p2r_ros.core.geometry import bev_corners, box_corners, check_boxes  # noqa: E402
+from p2r_ros.core.layout import Layout, Prediction  # noqa: E402
+from p2r_ros.core.skeleton import BONES, ROOT  # noqa: E402
+from p2r_ros.core.trajectory import Trajectory  # noqa: E402
+from p2r_ros.inference.preprocess import estimate_floor, fill_missing  # noqa: E402
+from p2r_ros.training.data import Sample  # noqa: E402
 
 CLUTTER_COLOR = (0.82, 0.82, 0.82)
 
@@ -489,23 +489,3 @@ window.addEventListener('resize', resize);
 resize();
 </script></body></html>
 ''')
-
-
-def plot_history(history: list[dict], out: str | Path) -> None:
-    """Training curves of a run: the loss terms per epoch, and validation mAP."""
-    fig, (loss_ax, map_ax) = plt.subplots(1, 2, figsize=(12, 4.5))
-    epochs = [entry['epoch'] + 1 for entry in history]
-    for term in history[0]['loss'] if history else []:
-        loss_ax.plot(epochs, [entry['loss'][term] for entry in history], marker='o',
-                     linewidth=2.5 if term == 'total' else 1.2, label=term)
-    loss_ax.set(xlabel='epoch', ylabel='mean training loss', yscale='log', title='training loss')
-    loss_ax.legend(fontsize=8)
-    for key in ('val_map@0.25', 'val_map@0.5'):
-        map_ax.plot(epochs, [100 * entry[key] for entry in history], marker='o',
-                    label=key.replace('val_', ''))
-    map_ax.set(xlabel='epoch', ylabel='validation mAP (%)', title='validation mAP (ML layout)')
-    map_ax.legend()
-    fig.tight_layout()
-    with atomic_output(out) as tmp:
-        fig.savefig(tmp, format='png', dpi=100)
-    plt.close(fig)

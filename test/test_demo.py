@@ -4,10 +4,10 @@ import json
 
 import numpy as np
 
-from p2r_ros.bag import bag_topics
+from p2r_ros.bags.bag import bag_topics
+from p2r_ros.bags.recording import read_ground_truth
 from p2r_ros.cli import main
-from p2r_ros.recording import read_ground_truth
-from p2r_ros.resources import share_path
+from p2r_ros.core.resources import share_path
 
 
 def test_bundled_recordings_are_small_and_carry_what_the_demo_needs():

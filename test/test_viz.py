@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from matplotlib.figure import Figure
 
-from p2r_ros.classes import CLASS_COLORS, CLASS_INDEX
-from p2r_ros.layout import Layout, Prediction
-from p2r_ros.skeleton import JOINT_INDEX, NUM_JOINTS
-from p2r_ros.trajectory import Trajectory
+from p2r_ros.core.classes import CLASS_COLORS, CLASS_INDEX
+from p2r_ros.core.layout import Layout, Prediction
+from p2r_ros.core.skeleton import JOINT_INDEX, NUM_JOINTS
+from p2r_ros.core.trajectory import Trajectory
 from p2r_ros.viz import render_prediction, render_prediction_html, stop_frames
 
 FPS = 30.0

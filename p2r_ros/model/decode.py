@@ -7,7 +7,7 @@ box test instead of a Delaunay hull); then class-agnostic NMS on the boxes' axis
 (official, IoU 0.1) over the survivors whose objectness passes the threshold. Then each emitted box
 is fitted to its class: its log size moves by the weight size_prior towards the nearest of the
 class's typical training sizes (with_class_sizes), and a box of a floor-standing class
-(p2r_ros.classes.FLOOR_CLASSES) whose bottom is within floor_gap of the floor (z = 0, where
+(p2r_ros.core.classes.FLOOR_CLASSES) whose bottom is within floor_gap of the floor (z = 0, where
 preprocessing put it) is set down on it, keeping its height (set_on_floor).
 
 Thresholding before NMS instead of after (the official order) gives the same survivors and is
@@ -27,8 +27,8 @@ from typing import ClassVar
 import numpy as np
 import torch
 
-from p2r_ros.classes import CLASS_INDEX, CLASSES, FLOOR_CLASSES, NUM_CLASSES
-from p2r_ros.geometry import boxes_near_points, check_iou_threshold, nms, wrap_angle
+from p2r_ros.core.classes import CLASS_INDEX, CLASSES, FLOOR_CLASSES, NUM_CLASSES
+from p2r_ros.core.geometry import boxes_near_points, check_iou_threshold, nms, wrap_angle
 from p2r_ros.model.p2rnet import BoxOutputs, PresetSection
 
 MODES: tuple[str, ...] = ('publish', 'evaluate')
@@ -77,8 +77,8 @@ def _check_probability(value: float, name: str) -> float:
 class Detections:
     """The boxes of one sample, sorted by score (highest first)."""
 
-    boxes: np.ndarray  # (N, 7) float64 p2r_ros.geometry rows
-    labels: np.ndarray  # (N,) int64 into p2r_ros.classes
+    boxes: np.ndarray  # (N, 7) float64 p2r_ros.core.geometry rows
+    labels: np.ndarray  # (N,) int64 into p2r_ros.core.classes
     scores: np.ndarray  # (N,) float64 objectness x class probability
     objectness: np.ndarray  # (N,) float64
     slots: np.ndarray  # (N,) int64 proposal slot each box came from (stable across hypotheses)

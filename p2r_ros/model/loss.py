@@ -1,10 +1,10 @@
 """Training targets and losses of P2R-Net, computed on the fly from padded ground-truth boxes.
 
-Ground truth arrives as boxes (B, K, 7) in p2r_ros.geometry rows, labels (B, K) into
-p2r_ros.classes and a bool mask (B, K) of the real rows; padded rows may hold anything, even NaN,
+Ground truth arrives as boxes (B, K, 7) in p2r_ros.core.geometry rows, labels (B, K) into
+p2r_ros.core.classes and a bool mask (B, K) of the real rows; padded rows may hold anything, even NaN,
 and are replaced by a harmless unit box before any arithmetic, so that neither their values nor
-their gradients can reach a loss. The terms follow VoteNet / the official code (notes §3) with
-its bug fixed that let zero-padded "boxes" at the origin match predicted centres (§8.2, 1).
+their gradients can reach a loss. The terms follow VoteNet / the official code with its bug fixed
+that let zero-padded "boxes" at the origin match predicted centres (docs/DEPARTURES.md).
 """
 
 from collections.abc import Sequence
@@ -14,7 +14,7 @@ from typing import ClassVar
 import torch
 import torch.nn.functional as F  # noqa: N812 (the usual spelling)
 
-from p2r_ros.classes import NUM_CLASSES
+from p2r_ros.core.classes import NUM_CLASSES
 from p2r_ros.model.p2rnet import BoxOutputs, Encoding, PresetSection
 
 LOSS_TERMS: tuple[str, ...] = ('vote', 'objectness', 'center', 'size', 'heading', 'class')
@@ -102,7 +102,7 @@ def check_targets(boxes: torch.Tensor, labels: torch.Tensor,
 def point_box_distance(points: torch.Tensor, boxes: torch.Tensor) -> torch.Tensor:
     """(B, ..., K) Euclidean distance from points (B, ..., 3) to solid boxes (B, K, 7), 0 inside.
 
-    The torch twin of p2r_ros.geometry.distance_to_boxes, batched for the vote targets.
+    The torch twin of p2r_ros.core.geometry.distance_to_boxes, batched for the vote targets.
     """
     b, k = boxes.shape[:2]
     shape = (b, *[1] * (points.ndim - 2), k)

@@ -10,7 +10,7 @@ then turn the same Encoding into a maximum-likelihood layout (`decode_ml`), the 
 the losses train on (`decode_train`) or any number of sampled hypotheses (`decode_samples`), so n
 hypotheses cost one encoder pass and n cheap draws.
 
-Where this departs from the official code, deliberately (notes/official-implementation.md §8.2):
+Where this departs from the official code, deliberately (docs/DEPARTURES.md):
 - the skeleton is the canonical SMPL-22 in REP 103, and there are 17 class logits, not 22;
 - the graph partitions split neighbours by their true tree depth from the pelvis, not by the hop
   distance capped at max_hop (which files every joint beyond max_hop hops from the root, most of
@@ -42,9 +42,9 @@ import torch.nn.functional as F  # noqa: N812 (the usual spelling)
 from torch import nn
 from torch.nn.utils.fusion import fuse_linear_bn_eval
 
-from p2r_ros.classes import NUM_CLASSES
-from p2r_ros.resources import load_config
-from p2r_ros.skeleton import BONES, NUM_JOINTS, PARENTS, ROOT
+from p2r_ros.core.classes import NUM_CLASSES
+from p2r_ros.core.resources import load_config
+from p2r_ros.core.skeleton import BONES, NUM_JOINTS, PARENTS, ROOT
 
 PRESETS: tuple[str, ...] = ('small', 'paper')
 
@@ -587,7 +587,7 @@ class Encoding:
     size_scores: torch.Tensor  # (B, S, P) of the log-size decoder
     heading_scores: torch.Tensor  # (B, S, P) of the (sin, cos) yaw decoder
     objectness_logits: torch.Tensor  # (B, S, 2) [not an object, object]
-    class_logits: torch.Tensor  # (B, S, 17) in p2r_ros.classes order
+    class_logits: torch.Tensor  # (B, S, 17) in p2r_ros.core.classes order
 
 
 @dataclass(eq=False)

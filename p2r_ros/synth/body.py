@@ -11,7 +11,7 @@ from functools import cached_property
 
 import numpy as np
 
-from p2r_ros.skeleton import BONES, JOINT_INDEX, NUM_JOINTS
+from p2r_ros.core.skeleton import BONES, JOINT_INDEX, NUM_JOINTS
 
 # Bone length / stature, keyed by the bone's child joint. Where Winter's table gives a segment
 # (thigh 0.245, shank 0.246, upper arm 0.186, forearm 0.146) it is averaged with the HumanML3D
@@ -54,7 +54,7 @@ def _bone_index(child: str) -> int:
 class Body:
     """One person: skeleton proportions and the motion style that the generator keeps for them.
 
-    `bone_lengths` follows p2r_ros.skeleton.BONES. The style fields are per-person means; each
+    `bone_lengths` follows p2r_ros.core.skeleton.BONES. The style fields are per-person means; each
     walk or interaction jitters around them. Bodies compare by identity (they hold arrays).
     """
 

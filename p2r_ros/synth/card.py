@@ -4,11 +4,11 @@ from pathlib import Path
 
 import numpy as np
 
-from p2r_ros.classes import CLASSES
-from p2r_ros.files import atomic_output
-from p2r_ros.synth.scene import INTERACTIONS
+from p2r_ros.core.actions import INTERACTIONS
+from p2r_ros.core.classes import CLASSES
+from p2r_ros.core.files import atomic_output
 
-# The paper's VirtualHome data (supplementary, and notes/official-implementation.md §6.7).
+# The paper's VirtualHome data (its supplementary material, and the official code's dataset).
 PAPER = {'sequences': 13913, 'rooms': 28, 'targets_per_sequence': 7.86, 'frames_per_sequence': 509,
          'fps': 5}
 

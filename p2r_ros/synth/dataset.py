@@ -19,14 +19,14 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from p2r_ros.data import FORMAT, FORMAT_VERSION, MANIFEST, SHARD_DIR, write_shard
-from p2r_ros.resources import load_config
+from p2r_ros.core.resources import load_config
 from p2r_ros.synth import GENERATOR_VERSION
 from p2r_ros.synth.house import join_rooms
 from p2r_ros.synth.navigation import Navigator
 from p2r_ros.synth.rooms import generate_room
 from p2r_ros.synth.scene import ROOM_KINDS
 from p2r_ros.synth.sequence import GenerationError, generate_sequence
+from p2r_ros.training.data import FORMAT, FORMAT_VERSION, MANIFEST, SHARD_DIR, write_shard
 
 MAX_ROOMS_PER_HOUSE = 3  # each join uses up a door of the house; rooms have one or two
 _HOUSE_TRIES = 20

@@ -16,10 +16,11 @@ import numpy as np
 import shapely
 from shapely.geometry import Polygon
 
-from p2r_ros.classes import CLASSES
-from p2r_ros.geometry import points_to_box_frames, wrap_angle
+from p2r_ros.core.actions import GRAB, INTERACTIONS
+from p2r_ros.core.classes import CLASSES
+from p2r_ros.core.geometry import points_to_box_frames, wrap_angle
 from p2r_ros.synth.navigation import END_CLEARANCE, Navigator
-from p2r_ros.synth.scene import GRAB, INTERACTIONS, ROOM_KINDS, FurnitureItem, InteractionSpec, Room
+from p2r_ros.synth.scene import ROOM_KINDS, FurnitureItem, InteractionSpec, Room
 
 REACH = (0.3, 0.6)  # m, stand point to hand target (horizontal) and to the operated face
 STAND_MARGIN = END_CLEARANCE + 0.01  # m, stand points keep this from every footprint and wall

@@ -13,8 +13,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from p2r_ros.geometry import wrap_angle
-from p2r_ros.skeleton import JOINT_INDEX
+from p2r_ros.core.geometry import wrap_angle
+from p2r_ros.core.skeleton import JOINT_INDEX
 from p2r_ros.synth.body import Body
 from p2r_ros.synth.poses import Controls
 

@@ -11,7 +11,7 @@ import shapely
 from shapely.geometry import Polygon
 from shapely.geometry.polygon import orient
 
-from p2r_ros.geometry import wrap_angle, yaw_rotation
+from p2r_ros.core.geometry import wrap_angle, yaw_rotation
 from p2r_ros.synth.scene import FurnitureItem, Room
 
 WALL_THICKNESS = 0.15  # m, between two joined rooms

@@ -12,8 +12,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from p2r_ros.geometry import wrap_angle
-from p2r_ros.skeleton import JOINT_INDEX
+from p2r_ros.core.actions import ACTION_INDEX, GRAB, INTERACTIONS
+from p2r_ros.core.geometry import wrap_angle
+from p2r_ros.core.skeleton import JOINT_INDEX
 from p2r_ros.synth.body import Body
 from p2r_ros.synth.gait import (
     SIDE_SIGN,
@@ -33,7 +34,7 @@ from p2r_ros.synth.gait import (
     walk,
 )
 from p2r_ros.synth.poses import Controls, rotations, skeleton, trunk
-from p2r_ros.synth.scene import ACTION_INDEX, GRAB, INTERACTIONS, InteractionSpec, Motion
+from p2r_ros.synth.scene import InteractionSpec, Motion
 
 REACH_KINDS = ('open_close', 'switch', 'put_in', 'put_on', 'grab_from', GRAB)
 SEATED_KINDS = ('sit', 'type', 'lie')

@@ -23,7 +23,7 @@ import shapely
 from shapely.geometry import Polygon
 from shapely.geometry.polygon import orient
 
-from p2r_ros.geometry import bev_corners
+from p2r_ros.core.geometry import bev_corners
 from p2r_ros.synth.scene import Room
 
 CLEARANCE = 0.3  # m, default distance kept from furniture and walls away from the path ends

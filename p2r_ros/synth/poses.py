@@ -10,7 +10,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from p2r_ros.skeleton import JOINT_INDEX, NUM_JOINTS
+from p2r_ros.core.skeleton import JOINT_INDEX, NUM_JOINTS
 from p2r_ros.synth.body import Body
 
 J = JOINT_INDEX

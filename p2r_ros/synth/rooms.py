@@ -15,8 +15,8 @@ import numpy as np
 import shapely
 from shapely.geometry import Polygon
 
-from p2r_ros.classes import CLASSES
-from p2r_ros.geometry import bev_corners, wrap_angle
+from p2r_ros.core.classes import CLASSES
+from p2r_ros.core.geometry import bev_corners, wrap_angle
 from p2r_ros.synth.furniture import (
     FURNITURE,
     PLACEMENTS,

@@ -3,7 +3,7 @@
 world (rooms.py, furniture.py) -> script (script.py) -> path (navigation.py) -> motion (motion.py)
 -> validity checks and dataset samples (sequence.py, dataset.py). Each stage reads and writes only
 these types, so a stage can be replaced without touching the others. All coordinates are REP 103
-metres with the floor at z = 0; boxes use the layout of p2r_ros.geometry.
+metres with the floor at z = 0; boxes use the layout of p2r_ros.core.geometry.
 """
 
 from dataclasses import dataclass, field
@@ -12,20 +12,10 @@ import numpy as np
 
 ROOM_KINDS: tuple[str, ...] = ('kitchen', 'living_room', 'bedroom', 'bathroom', 'office')
 
-# Interactions with a target object (ground truth), and the detour grab of a small item (not).
-INTERACTIONS: tuple[str, ...] = (
-    'sit', 'lie', 'open_close', 'switch', 'put_in', 'put_on', 'grab_from', 'type',
-)
-GRAB = 'grab'
-
-# Per-frame action labels. 'walk' and 'idle' happen between interactions.
-ACTIONS: tuple[str, ...] = ('idle', 'walk', *INTERACTIONS, GRAB)
-ACTION_INDEX: dict[str, int] = {name: i for i, name in enumerate(ACTIONS)}
-
 
 @dataclass(frozen=True)
 class FurnitureItem:
-    """One object in a room. `label` is a class of p2r_ros.classes or a clutter kind."""
+    """One object in a room. `label` is a class of p2r_ros.core.classes or a clutter kind."""
 
     label: str
     box: np.ndarray  # (7,)

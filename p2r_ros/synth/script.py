@@ -1,6 +1,6 @@
 """Interaction scripts: which objects a person uses, in which order, and how.
 
-VirtualHome's recipe (notes/official-implementation.md §6.6): up to 10 targets per sequence, each
+VirtualHome's recipe, as the official code generates its programs: up to 10 targets per sequence, each
 used exactly once in a random order, one interaction per target from its class's options, and for
 put-in and put-on a detour first to grab a small thing from somewhere else in the room. Its
 sequences average 7.86 targets (paper, supplementary), so the count is drawn to match that mean.
@@ -10,9 +10,10 @@ from collections import Counter
 
 import numpy as np
 
+from p2r_ros.core.actions import GRAB, INTERACTIONS
 from p2r_ros.synth.furniture import FURNITURE, grab_sources, interaction_spec, options
 from p2r_ros.synth.navigation import Navigator
-from p2r_ros.synth.scene import GRAB, INTERACTIONS, InteractionSpec, Room
+from p2r_ros.synth.scene import InteractionSpec, Room
 
 MEAN_TARGET_SHARE = 0.786  # mean targets / max_targets where the room has enough (7.86 of 10)
 CARRIED = ('put_in', 'put_on')  # interactions that need something grabbed first

@@ -6,14 +6,15 @@ thrown away and drawn again, so every stored sequence satisfies all of them.
 
 import numpy as np
 
-from p2r_ros.data import Sample
-from p2r_ros.geometry import distance_to_boxes, points_to_box_frames
-from p2r_ros.skeleton import JOINT_INDEX, bone_lengths
+from p2r_ros.core.actions import ACTION_INDEX
+from p2r_ros.core.geometry import distance_to_boxes, points_to_box_frames
+from p2r_ros.core.skeleton import JOINT_INDEX, bone_lengths
 from p2r_ros.synth.body import sample_body
 from p2r_ros.synth.motion import perform
 from p2r_ros.synth.navigation import Navigator
-from p2r_ros.synth.scene import ACTION_INDEX, InteractionSpec, Motion, Room
+from p2r_ros.synth.scene import InteractionSpec, Motion, Room
 from p2r_ros.synth.script import plan_script
+from p2r_ros.training.data import Sample
 
 MAX_FLOOR_PENETRATION = 0.02  # m, feet below the floor
 MAX_JOINT_SPEED = 5.0  # m/s

@@ -1,0 +1,15 @@
+"""The action vocabulary: what a person does in each frame, and the interactions that touch an object.
+
+The generator labels every frame with one of ACTIONS; datasets store those ids, and the pictures
+and the data card read them back, so the vocabulary lives here, below all of them.
+"""
+
+# Interactions with a target object (ground truth), and the detour grab of a small item (not).
+INTERACTIONS: tuple[str, ...] = (
+    'sit', 'lie', 'open_close', 'switch', 'put_in', 'put_on', 'grab_from', 'type',
+)
+GRAB = 'grab'
+
+# Per-frame action labels. 'walk' and 'idle' happen between interactions.
+ACTIONS: tuple[str, ...] = ('idle', 'walk', *INTERACTIONS, GRAB)
+ACTION_INDEX: dict[str, int] = {name: i for i, name in enumerate(ACTIONS)}

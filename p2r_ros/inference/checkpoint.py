@@ -1,0 +1,62 @@
+"""Checkpoints: NAME.safetensors (tensors only, never pickle) beside NAME.json (everything else).
+
+The JSON records the preset and every hyperparameter, the class list and skeleton the weights were
+trained for, the hash of the training data's manifest, the metrics at save time, and the SHA-256
+of its tensor file, so a JSON can never be paired with the wrong tensors unnoticed.
+"""
+
+import json
+from pathlib import Path
+
+import torch
+from safetensors.torch import load_file, save_file
+
+from p2r_ros.core.classes import CLASSES
+from p2r_ros.core.files import atomic_output, read_versioned_json, sha256_file
+
+FORMAT = 'p2r_ros.checkpoint'
+FORMAT_VERSION = 1
+SKELETON = 'smpl22'
+# Training checkpoints (`last`) carry the optimiser state under this prefix beside the weights.
+OPTIMIZER_PREFIX = 'optimizer.'
+
+
+def checkpoint_paths(path: str | Path) -> tuple[Path, Path]:
+    """(tensors, metadata) paths for NAME, NAME.json or NAME.safetensors."""
+    path = Path(path)
+    stem = path.with_suffix('') if path.suffix in ('.json', '.safetensors') else path
+    return stem.with_name(stem.name + '.safetensors'), stem.with_name(stem.name + '.json')
+
+
+def save_checkpoint(path: str | Path, tensors: dict[str, torch.Tensor], meta: dict) -> None:
+    """Write both files atomically (tensors first, so a JSON always has its tensors)."""
+    tensor_path, meta_path = checkpoint_paths(path)
+    with atomic_output(tensor_path) as tmp:
+        save_file({k: v.detach().cpu().contiguous() for k, v in tensors.items()}, str(tmp))
+    record = {'format': FORMAT, 'format_version': FORMAT_VERSION, 'classes': list(CLASSES),
+              'skeleton': SKELETON, **meta, 'tensors_sha256': sha256_file(tensor_path)}
+    with atomic_output(meta_path) as tmp:
+        tmp.write_text(json.dumps(record, indent=1, sort_keys=True) + '\n')
+
+
+def load_checkpoint(path: str | Path) -> tuple[dict[str, torch.Tensor], dict]:
+    """(tensors, metadata); a ValueError says why the pair cannot be used."""
+    tensor_path, meta_path = checkpoint_paths(path)
+    for p in (tensor_path, meta_path):
+        if not p.is_file():
+            raise ValueError(f'checkpoint file {p} not found')
+    meta = read_versioned_json(meta_path, FORMAT, FORMAT_VERSION)
+    if meta.get('tensors_sha256') != sha256_file(tensor_path):
+        raise ValueError(f'{tensor_path.name} does not belong to {meta_path.name}: the tensor file '
+                         'was changed or replaced (SHA-256 mismatch)')
+    if meta.get('classes') != list(CLASSES):
+        raise ValueError(f'{meta_path.name} was trained for other classes: {meta.get("classes")}')
+    if meta.get('skeleton') != SKELETON:
+        raise ValueError(f'{meta_path.name} was trained for skeleton {meta.get("skeleton")!r}, '
+                         f'not {SKELETON!r}')
+    return load_file(str(tensor_path)), meta
+
+
+def model_tensors(tensors: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """The network weights of a checkpoint, without any optimiser state."""
+    return {k: v for k, v in tensors.items() if not k.startswith(OPTIMIZER_PREFIX)}

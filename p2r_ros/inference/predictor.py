@@ -1,0 +1,139 @@
+"""The Predictor: trained weights in, Layouts out, for any Trajectory (docs/ARCHITECTURE.md §4.1).
+
+Inputs need not be room-centred or have the floor at z = 0: the window's horizontal offset and the
+floor height (from the feet unless the caller gives it) are taken out before the model and put back
+on the boxes after. The maximum-likelihood layout and any number of sampled layouts share one
+encoder pass; only the mixture decoders run per hypothesis.
+"""
+
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from p2r_ros.core.layout import Layout, Prediction
+from p2r_ros.core.trajectory import Trajectory
+from p2r_ros.inference.checkpoint import load_checkpoint, model_tensors
+from p2r_ros.inference.preprocess import model_input
+from p2r_ros.model import (
+    BoxOutputs,
+    DecodeConfig,
+    Encoding,
+    P2RNet,
+    P2RNetConfig,
+    decode_boxes,
+    fold_batch_norms,
+    passing_objectness,
+    sizes_from_json,
+)
+
+WEIGHTS_DIR = Path(__file__).resolve().parents[1] / 'weights'
+DEFAULT_WEIGHTS = WEIGHTS_DIR / 'p2r_small'
+
+
+class Predictor:
+    """A P2R-Net with its decoding settings, ready for inference on one device."""
+
+    def __init__(self, model: P2RNet, decode_config: DecodeConfig, meta: dict | None = None) -> None:
+        """meta: the checkpoint's JSON; its data's class_sizes, if any, are what boxes are fitted to."""
+        self.model = model.eval()  # as trained: what checkpoints hold
+        self.network = fold_batch_norms(self.model)  # the same function, faster: what inference runs
+        self.decode_config = decode_config
+        self.meta = meta or {}
+        self.device = next(model.parameters()).device
+        sizes = self.meta.get('data', {}).get('class_sizes')
+        self.class_sizes = None if sizes is None else sizes_from_json(sizes)
+
+    @classmethod
+    def load(cls, path: str | Path | None = None, device: str = 'cpu') -> 'Predictor':
+        """The shipped default weights, or a checkpoint NAME(.json|.safetensors)."""
+        path = DEFAULT_WEIGHTS if path is None else Path(path)
+        tensors, meta = load_checkpoint(path)
+        config = P2RNetConfig.from_mapping({**P2RNetConfig.LEGACY, **meta['model']}, 'checkpoint model')
+        model = P2RNet(config)
+        try:
+            model.load_state_dict(model_tensors(tensors))
+        except RuntimeError as error:
+            raise ValueError(f'checkpoint {path} does not fit its own config: '
+                             f'{str(error).splitlines()[0]}') from None
+        decode = meta['decode']
+        if 'preset' in meta:
+            # Decoding is post-processing, not learned: a setting newer than the checkpoint (such
+            # as floor_gap, session 8) comes from the checkpoint's preset.
+            decode = {**asdict(DecodeConfig.from_preset(meta['preset'])), **decode}
+        return cls(model.to(device), DecodeConfig.from_mapping(decode, 'checkpoint decode'),
+                   {**meta, 'checkpoint': str(path)})
+
+    @classmethod
+    def untrained(cls, preset: str = 'small', seed: int = 0) -> 'Predictor':
+        """A model with random weights of a preset: the real code path, for tests and benches."""
+        torch.manual_seed(seed)
+        config = P2RNetConfig.from_preset(preset)
+        return cls(P2RNet(config), DecodeConfig.from_preset(preset),
+                   {'preset': preset, 'model': asdict(config), 'untrained': True})
+
+    def warm_up(self, samples: int = 2) -> None:
+        """Run the model twice on a made-up window, so that the first real window does not pay
+        for the allocator's and the kernels' first-call set-up (3-7x a warm call on a CPU).
+        """
+        joints = np.random.default_rng(0).normal(0.0, 0.3, (64, 22, 3))
+        joints[..., 2] += 1.0
+        window = Trajectory.from_array(joints, fps=5.0)
+        for _ in range(2):
+            self.predict_with_samples(window, samples)
+
+    @property
+    def num_frames(self) -> int:
+        """Frames the model resamples every window to."""
+        return self.model.config.num_frames
+
+    def _encode(self, traj: Trajectory, floor: float | None) -> tuple[Encoding, np.ndarray]:
+        if not isinstance(traj, Trajectory):
+            raise ValueError(f'expected a Trajectory, got {type(traj).__name__}')
+        joints, mask, offset = model_input(traj.joints, traj.mask, traj.times_s, self.num_frames,
+                                           floor=floor)
+        with torch.no_grad():
+            enc = self.network.encode(torch.from_numpy(joints)[None].to(self.device),
+                                    torch.from_numpy(mask)[None].to(self.device))
+        return enc, offset
+
+    def _layouts(self, out: BoxOutputs, enc: Encoding, offset: np.ndarray, traj: Trajectory,
+                 threshold: float | None) -> list[Layout]:
+        """The layout of each batch row of `out`, every row a hypothesis of the one window."""
+        root = enc.root.expand(len(out.labels), -1, -1)
+        layouts = []
+        for found in decode_boxes(out, root, self.decode_config, 'publish', threshold, self.class_sizes):
+            boxes = found.boxes.copy()
+            boxes[:, :3] += offset
+            layouts.append(Layout.from_arrays(boxes, found.labels, found.scores, traj.frame_id,
+                                              int(traj.timestamps_ns[-1])))
+        return layouts
+
+    def predict(self, traj: Trajectory, floor: float | None = None,
+                threshold: float | None = None) -> Layout:
+        """The maximum-likelihood layout of a trajectory window."""
+        enc, offset = self._encode(traj, floor)
+        with torch.no_grad():
+            return self._layouts(self.network.decode_ml(enc), enc, offset, traj, threshold)[0]
+
+    def sample(self, traj: Trajectory, n: int = 10, seed: int = 0, floor: float | None = None,
+               threshold: float | None = None) -> list[Layout]:
+        """Sampled layouts (n of them), reproducible for a seed."""
+        return list(self.predict_with_samples(traj, n, seed, floor, threshold).samples)
+
+    def predict_with_samples(self, traj: Trajectory, n: int = 10, seed: int = 0,
+                             floor: float | None = None,
+                             threshold: float | None = None) -> Prediction:
+        """The ML layout and n sampled layouts from one encoder pass."""
+        enc, offset = self._encode(traj, floor)
+        with torch.no_grad():
+            ml = self._layouts(self.network.decode_ml(enc), enc, offset, traj, threshold)[0]
+            samples = []
+            if n > 0:  # the hypotheses go through decoding as one batch, n rows of the same window
+                # Only proposals that can pass the threshold are drawn (the draws are a fifth of a
+                # window's time); the others could never become boxes.
+                wanted = passing_objectness(enc.objectness_logits, self.decode_config, threshold=threshold)
+                hypotheses = BoxOutputs.concat(self.network.decode_samples(enc, n, seed, wanted))
+                samples = self._layouts(hypotheses, enc, offset, traj, threshold)
+        return Prediction(ml=ml, samples=tuple(samples))

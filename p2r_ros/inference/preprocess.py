@@ -1,0 +1,128 @@
+"""Turning a pose window into what the model sees, the same way in training and at inference.
+
+The model sees T frames spaced uniformly in time over the window (each the mean of the source
+frames around its time), every joint present, the floor at z = 0 and the trajectory centred
+horizontally on the origin. The offset taken out here is put back on the predicted boxes, so
+callers never see the model's frame.
+"""
+
+import numpy as np
+
+from p2r_ros.core.skeleton import JOINT_INDEX, NUM_JOINTS, PARENTS, ROOT
+
+FOOT_JOINTS = tuple(JOINT_INDEX[n] for n in ('left_ankle', 'right_ankle', 'left_foot', 'right_foot'))
+# Height of the lowest foot joint above the floor when standing: the SMPL toe-base joint sits a few
+# centimetres up. Used to turn "the lowest the feet go" into a floor height.
+FOOT_JOINT_FLOOR_HEIGHT = 0.03
+_LOW_PERCENTILE = 5.0
+
+
+def check_window(joints: np.ndarray, mask: np.ndarray, times_s: np.ndarray) -> None:
+    """Raise a ValueError naming what is wrong with a (T, 22, 3) window, mask and times."""
+    if joints.ndim != 3 or joints.shape[1:] != (NUM_JOINTS, 3):
+        raise ValueError(f'joints must have shape (T, {NUM_JOINTS}, 3), got {joints.shape}')
+    if mask.shape != joints.shape[:2]:
+        raise ValueError(f'mask must have shape {joints.shape[:2]}, got {mask.shape}')
+    if times_s.shape != (len(joints),):
+        raise ValueError(f'times must have shape ({len(joints)},), got {times_s.shape}')
+    if len(joints) < 2:
+        raise ValueError(f'a window needs at least 2 frames, got {len(joints)}')
+    if not np.isfinite(times_s).all() or (np.diff(times_s) <= 0).any():
+        raise ValueError('frame times must be finite and strictly increasing')
+    if not mask[:, ROOT].any():
+        raise ValueError('the pelvis is missing in every frame')
+
+
+def fill_missing(joints: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Joints with every missing entry filled: from the nearest present ancestor in the same frame,
+    or, for a missing pelvis, by interpolating the pelvis over time and moving the frame with it.
+
+    Filled joints collapse onto their ancestor, which is what the model is trained to see for
+    joints a source lacks; they never become zeros.
+    """
+    if mask.all():  # what most sources send: nothing to fill, and 1 ms saved on a 2-minute window
+        return joints.astype(np.float64)
+    out = np.where(mask[..., None], joints, np.nan).astype(np.float64)
+    present = mask[:, ROOT]
+    if not present.all():
+        frames = np.arange(len(out))
+        for axis in range(3):
+            out[~present, ROOT, axis] = np.interp(frames[~present], frames[present],
+                                                  out[present, ROOT, axis])
+    for joint in range(1, NUM_JOINTS):  # SMPL order lists every parent before its children
+        missing = np.isnan(out[:, joint, 0])
+        out[missing, joint] = out[missing, PARENTS[joint]]
+    return out
+
+
+def resample_uniform(joints: np.ndarray, times_s: np.ndarray, num_frames: int) -> np.ndarray:
+    """(num_frames, 22, 3) positions linearly interpolated at uniform times over the window."""
+    uniform = np.linspace(times_s[0], times_s[-1], num_frames)
+    right = np.clip(np.searchsorted(times_s, uniform, side='right'), 1, len(times_s) - 1)
+    left = right - 1
+    w = ((uniform - times_s[left]) / (times_s[right] - times_s[left]))[:, None, None]
+    return (1.0 - w) * joints[left] + w * joints[right]
+
+
+def resample_average(joints: np.ndarray, times_s: np.ndarray, num_frames: int) -> np.ndarray:
+    """(num_frames, 22, 3): at each uniform time, the mean of the source frames within half a model
+    frame period of it (the window shrinks at the two ends to stay centred), or the linear
+    interpolation where fewer than two frames fall that close (a source slower than the model).
+
+    A 2-minute window becomes 128 model frames, about one a second, so a 30-120 Hz tracker puts
+    30-120 frames into each. Interpolating two of them would pass their per-frame jitter on in
+    full; their mean cuts white noise by the square root of their number (docs/RESULTS.md, "Input
+    unlike the generator's").
+    """
+    uniform = np.linspace(times_s[0], times_s[-1], num_frames)
+    period = (times_s[-1] - times_s[0]) / (num_frames - 1)
+    half = np.minimum(np.minimum(uniform - times_s[0], times_s[-1] - uniform), period / 2.0)
+    lo = np.searchsorted(times_s, uniform - half, side='left')
+    hi = np.searchsorted(times_s, uniform + half, side='right')
+    count = hi - lo
+    # Sums over [lo, hi) by one reduceat over the window's frames (every other segment is the gap
+    # to the next window): a quarter of the time of a cumulative sum at 30-120 Hz. The extra last
+    # row only makes hi = len a valid index.
+    flat = joints.reshape(len(joints), -1)
+    edges = np.stack([lo, hi], axis=1).ravel()
+    sums = np.add.reduceat(np.vstack([flat, flat[-1:]]), edges, axis=0, dtype=np.float64)[::2]
+    mean = (sums / np.maximum(count, 1)[:, None]).reshape(num_frames, *joints.shape[1:])
+    return np.where((count >= 2)[:, None, None], mean, resample_uniform(joints, times_s, num_frames))
+
+
+def estimate_floor(joints: np.ndarray) -> float:
+    """Floor height from where the feet are lowest (robust to a few glitched frames)."""
+    lowest = joints[:, FOOT_JOINTS, 2].min(axis=1)
+    return float(np.percentile(lowest, _LOW_PERCENTILE) - FOOT_JOINT_FLOOR_HEIGHT)
+
+
+def window_offset(joints: np.ndarray, floor: float | None = None) -> np.ndarray:
+    """(3,) offset to subtract so the window is centred horizontally with the floor at z = 0."""
+    pelvis = joints[:, ROOT, :2]
+    centre = (pelvis.min(axis=0) + pelvis.max(axis=0)) / 2.0
+    return np.array([centre[0], centre[1], estimate_floor(joints) if floor is None else floor])
+
+
+def frame_picks(times_s: np.ndarray, num_frames: int) -> np.ndarray:
+    """(num_frames,) index of the stored frame each resampled frame takes its per-frame labels from
+    (its joint mask, or in training the object being interacted with): the nearest in time, the
+    earlier on a tie, so that resampling at the stored rate gives every frame its own labels.
+    """
+    uniform = np.linspace(times_s[0], times_s[-1], num_frames)
+    after = np.clip(np.searchsorted(times_s, uniform), 1, len(times_s) - 1)  # >= 2 frames
+    before = after - 1
+    return np.where(uniform - times_s[before] <= times_s[after] - uniform, before, after)
+
+
+def model_input(
+    joints: np.ndarray, mask: np.ndarray, times_s: np.ndarray, num_frames: int,
+    floor: float | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(num_frames, 22, 3) float32 joints in the model frame, the resampled mask, and the offset."""
+    check_window(joints, mask, times_s)
+    # A complete window is resampled as it is: the same float64 result without a float64 copy of
+    # every stored frame (a 2-minute window's 0.3 ms).
+    filled = joints if mask.all() else fill_missing(joints, mask)
+    resampled = resample_average(filled, times_s, num_frames)
+    offset = window_offset(resampled, floor)
+    return (resampled - offset).astype(np.float32), mask[frame_picks(times_s, num_frames)], offset

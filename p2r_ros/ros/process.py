@@ -1,0 +1,29 @@
+"""The start and stop of a ROS executable, done the one way that exits 0 on every signal.
+
+rclpy's own signal handlers shut the context down from inside the signal, which races with a
+spinning executor or a message conversion and sometimes ends the process with a traceback and a
+non-zero code. Our executables instead take SIGINT and SIGTERM as a
+request: a flag their loop checks, then an orderly shutdown.
+"""
+
+import signal
+import threading
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+
+import rclpy
+from rclpy.signals import SignalHandlerOptions
+
+
+@contextmanager
+def ros_process(args: Sequence[str] | None = None) -> Iterator[threading.Event]:
+    """Initialise rclpy from `args` (the --ros-args part); yield the event a signal sets."""
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield stop
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+        rclpy.try_shutdown()

@@ -1,0 +1,19 @@
+"""The pipeline between poses and layouts, with no ROS graph in it: the sliding window, when
+inference runs, and the node's parameters; the live node and offline bag processing both run it.
+"""
+
+from p2r_ros.core.lazy import lazy_attributes
+
+_MODULES = {
+    'PARAMS': 'params',
+    'defaults': 'params',
+    'load_params_file': 'params',
+    'Job': 'stream',
+    'LayoutStream': 'stream',
+    'PoseSource': 'stream',
+    'RejectedFrameError': 'stream',
+    'StreamSettings': 'stream',
+    'PoseWindow': 'window',
+}
+__all__ = sorted(_MODULES)
+__getattr__ = lazy_attributes(__name__, _MODULES)

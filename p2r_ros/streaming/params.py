@@ -1,0 +1,163 @@
+"""p2r_node's parameters, defined once: the node declares them, offline bag processing reads them.
+
+Each parameter says whether it may change while the node runs (`live`) and its range; the functions
+below turn a complete set of values into the pipeline objects, so the live node and `p2r predict BAG`
+configure themselves from the same names, defaults and checks (config/p2r_node.yaml holds the same
+defaults, documented, and a test keeps the two equal).
+"""
+
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+import yaml
+
+from p2r_ros.messages.markers import MarkerStyle
+from p2r_ros.streaming.stream import PoseSource, StreamSettings
+from p2r_ros.streaming.window import PoseWindow
+
+NODE_NAME = 'p2r_node'
+
+
+@dataclass(frozen=True)
+class Param:
+    """One node parameter: its default, what it is for, and whether it may change while running."""
+
+    name: str
+    default: object
+    description: str
+    live: bool = True
+    low: float | None = None
+    high: float | None = None
+
+
+PARAMS: tuple[Param, ...] = (
+    # Input: fixed for the life of the node, since they decide what the subscription is.
+    Param('input_type', 'pose_array', 'pose_array (geometry_msgs/PoseArray on skeleton/poses) or '
+          'k4a_marker_array (Azure Kinect body tracking MarkerArray on body_tracking_data)', live=False),
+    Param('input_reliability', 'best_effort', 'input QoS reliability: best_effort accepts any publisher, '
+          'reliable only reliable ones', live=False),
+    Param('input_depth', 100, 'input QoS history depth: the pose callback only appends, so a deeper '
+          'queue absorbs scheduling hiccups without making outputs lag', live=False, low=1, high=100_000),
+    Param('layout', 'smpl22', 'source joint order: smpl22, smplx55, unity53, xsens23 or k4abt32',
+          live=False),
+    Param('joint_names', [''], 'the source joint order by name; overrides layout when not empty',
+          live=False),
+    Param('convention', 'ros', 'source axes: ros (REP 103, z up) or unity (y up, left-handed)', live=False),
+    # Azure Kinect adapter.
+    Param('body_id', -1, 'K4A body to follow; -1 keeps the current one, else the nearest to the sensor',
+          low=-1, high=1_000_000),
+    Param('world_frame', 'world', 'K4A: frame the sensor_to_world transform maps into'),
+    Param('transform_source', 'parameter', 'K4A: where the sensor pose comes from: parameter '
+          '(sensor_to_world) or tf (a TF lookup per message; needs tf2_ros, i.e. a real ROS install)',
+          live=False),
+    Param('sensor_to_world', [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+          'K4A: sensor-to-world transform [x, y, z, qx, qy, qz, qw] (no tf2 from PyPI)'),
+    # The window.
+    Param('window_s', 120.0, 'seconds of poses the model sees', live=False, low=1.0, high=3600.0),
+    Param('max_frames', 20000, 'most frames held, whatever their span', live=False, low=2, high=1_000_000),
+    Param('store_rate_hz', 30.0, 'frames stored per second at most (faster sources are thinned)',
+          live=False, low=1.0, high=1000.0),
+    Param('max_gap_s', 5.0, 'a longer pause in the input starts a new window', live=False,
+          low=0.1, high=3600.0),
+    Param('jump_back_s', 2.0, 'stamps further back than this are a time jump that clears the window; '
+          'nearer ones are dropped as out of order', live=False, low=0.0, high=3600.0),
+    # Inference.
+    Param('inference_rate_hz', 1.0, 'inference ticks per second', low=0.01, high=100.0),
+    Param('min_new_frames', 5, 'stored frames since the last inference before the next', low=1,
+          high=1_000_000),
+    Param('min_window_s', 10.0, 'window span needed before the first inference', low=0.0, high=3600.0),
+    Param('num_samples', 10, 'sampled layouts per inference, built only while p2r/layout_samples has '
+          'subscribers', low=0, high=100),
+    Param('sample_seed', 0, 'seed of the sampled layouts', low=0, high=2**31 - 1),
+    Param('score_threshold', 0.5, 'objectness a box needs to be published', low=0.0, high=1.0),
+    Param('stale_timeout_s', 10.0, 'when no pose has arrived for this long, the published layouts are '
+          'deleted (0 = keep them)', low=0.0, high=3600.0),
+    Param('model_path', '', 'checkpoint NAME(.json|.safetensors); empty = the shipped weights',
+          live=False),
+    Param('device', 'cpu', 'torch device (cpu or cuda)', live=False),
+    Param('threads', 1, 'torch CPU threads for inference', live=False, low=1, high=256),
+    # Output.
+    Param('output_frame', '', 'frame_id of the markers; empty = the input frame'),
+    Param('box_alpha', 0.4, 'opacity of maximum-likelihood boxes', low=0.0, high=1.0),
+    Param('sample_alpha', 0.2, 'opacity of sampled-layout wireframes', low=0.0, high=1.0),
+    Param('line_width', 0.02, 'wireframe line width, m', low=0.001, high=1.0),
+    Param('text_height', 0.15, 'label text height, m', low=0.01, high=2.0),
+    Param('marker_lifetime_s', 0.0, 'marker lifetime; 0 = until replaced or deleted', low=0.0,
+          high=3600.0),
+    Param('diagnostics_period_s', 1.0, 'seconds between /diagnostics messages', live=False,
+          low=0.1, high=3600.0),
+)
+PARAM_BY_NAME = {p.name: p for p in PARAMS}
+STYLE_PARAMS = {'box_alpha': 'box_alpha', 'sample_alpha': 'sample_alpha', 'line_width': 'line_width',
+                 'text_height': 'text_height', 'marker_lifetime_s': 'lifetime_s'}
+SETTINGS_PARAMS = {f.name for f in fields(StreamSettings)}
+CHOICES = {'input_type': ('pose_array', 'k4a_marker_array'),
+           'input_reliability': ('best_effort', 'reliable'), 'convention': ('ros', 'unity'),
+           'transform_source': ('parameter', 'tf')}
+
+
+def check_value(name: str, value: object) -> str | None:
+    """Why a choice parameter's value is unusable, or None. Ranges are enforced by the descriptors,
+    the rest by the objects the values configure.
+    """
+    if name in CHOICES and value not in CHOICES[name]:
+        return f'{name} must be one of {", ".join(CHOICES[name])}, got {value!r}'
+    return None
+
+
+def defaults() -> dict[str, object]:
+    """Every parameter at its default."""
+    return {p.name: p.default for p in PARAMS}
+
+
+def load_params_file(path: str | Path) -> dict[str, object]:
+    """Defaults overridden by a ROS parameter file's `p2r_node: ros__parameters:` block."""
+    try:
+        data = yaml.safe_load(Path(path).read_text())
+    except (OSError, yaml.YAMLError) as error:
+        raise ValueError(f'cannot read parameter file {path}: {error}') from None
+    block = (data or {}).get(NODE_NAME, {}).get('ros__parameters') if isinstance(data, dict) else None
+    if not isinstance(block, dict):
+        raise ValueError(f'{path} has no "{NODE_NAME}: ros__parameters:" block')
+    unknown = sorted(set(block) - set(PARAM_BY_NAME) - {'use_sim_time'})
+    if unknown:
+        raise ValueError(f'{path}: unknown p2r_node parameters {unknown}')
+    values = defaults()
+    values.update({k: v for k, v in block.items() if k in PARAM_BY_NAME})
+    try:
+        check_values(values)
+    except ValueError as error:
+        raise ValueError(f'{path}: {error}') from None
+    return values
+
+
+def check_values(values: Mapping[str, object]) -> None:
+    """A ValueError with the reason of the first unusable value of a complete parameter set."""
+    for name, value in values.items():
+        reason = check_value(name, value)
+        if reason:
+            raise ValueError(reason)
+
+
+def make_source(values: Mapping[str, object]) -> PoseSource:
+    """How source frames become canonical joints."""
+    names = [n for n in values['joint_names'] if n]
+    layout = values['layout'] if values['input_type'] == 'pose_array' else 'k4abt32'
+    return PoseSource(layout, values['convention'], names)
+
+
+def make_window(values: Mapping[str, object]) -> PoseWindow:
+    """The pose window the parameters describe."""
+    return PoseWindow(values['window_s'], values['max_frames'], 1.0 / values['store_rate_hz'],
+                      values['max_gap_s'], values['jump_back_s'])
+
+
+def make_settings(values: Mapping[str, object]) -> StreamSettings:
+    """When inference runs and what it returns."""
+    return StreamSettings(**{k: values[k] for k in SETTINGS_PARAMS})
+
+
+def make_style(values: Mapping[str, object]) -> MarkerStyle:
+    """How layouts look as markers."""
+    return MarkerStyle(**{field: values[name] for name, field in STYLE_PARAMS.items()})

@@ -1,0 +1,256 @@
+"""Training P2R-Net: `p2r train --data DIR --preset small --out runs/NAME`.
+
+A plain loop in the nanoGPT spirit: examples are made on the fly from the dataset with fresh
+augmentation each epoch (seeded by epoch and index, so a run is reproducible), Adam with step
+decay, validation mAP after every epoch on the split's own validation part, and two checkpoints:
+`best` (highest validation mAP@0.5) and `last` (with the optimiser state, for --resume).
+Runs on CUDA when there is one, and on several GPUs under torchrun (DDP).
+"""
+
+import dataclasses
+import json
+import math
+import os
+import time
+from collections import Counter
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.distributed as dist
+from torch.utils.data import DataLoader, DistributedSampler
+from tqdm import tqdm
+
+from p2r_ros.core.classes import CLASS_INDEX, CLASSES
+from p2r_ros.core.files import atomic_output, sha256_file
+from p2r_ros.inference.checkpoint import OPTIMIZER_PREFIX, load_checkpoint, model_tensors, save_checkpoint
+from p2r_ros.model import (
+    LOSS_TERMS,
+    DecodeConfig,
+    LossConfig,
+    P2RNet,
+    P2RNetConfig,
+    TrainConfig,
+    class_sizes,
+    compute_loss,
+    count_parameters,
+    sizes_to_json,
+)
+from p2r_ros.model.loss import class_weights
+from p2r_ros.training.augment import AugmentConfig, make_example
+from p2r_ros.training.curves import plot_history
+from p2r_ros.training.data import MANIFEST, Sample, open_dataset
+from p2r_ros.training.evaluation import detect, evaluation_examples, ground_truth, score
+
+
+class ExampleSet(torch.utils.data.Dataset):
+    """Augmented training examples; set `epoch` before each epoch for fresh variations."""
+
+    def __init__(self, samples: list[Sample], num_frames: int, augment: AugmentConfig,
+                 seed: int) -> None:
+        self.samples, self.num_frames, self.augment, self.seed = samples, num_frames, augment, seed
+        self.epoch = 0
+
+    def __len__(self) -> int:
+        return len(self.samples)
+
+    def __getitem__(self, index: int) -> dict[str, np.ndarray]:
+        rng = np.random.default_rng([self.seed, self.epoch, index])
+        return make_example(self.samples[index], self.num_frames, self.augment, rng)
+
+
+def target_class_sizes(samples: list[Sample], templates: int) -> np.ndarray:
+    """class_sizes of the samples' targets: what a run records in its checkpoints for decoding."""
+    return class_sizes(np.concatenate([s.target_boxes for s in samples]),
+                       np.array([CLASS_INDEX[n] for s in samples for n in s.target_labels]), templates)
+
+
+def checkpoint_meta(preset: str, model_config: P2RNetConfig, train_config: TrainConfig,
+                    loss_config: LossConfig, decode_config: DecodeConfig, data: Path,
+                    split_level: str, data_info: dict, extra: dict) -> dict:
+    """The JSON half of a checkpoint (docs/ARCHITECTURE.md §4.5)."""
+    return {'preset': preset, 'model': asdict(model_config), 'train': asdict(train_config),
+            'loss': asdict(loss_config), 'decode': asdict(decode_config),
+            'data': {'path': str(data), 'split': split_level, **data_info},
+            **extra}
+
+
+def _distributed() -> tuple[int, int, torch.device]:
+    """(rank, world size, device); starts the process group under torchrun."""
+    if 'WORLD_SIZE' in os.environ and int(os.environ['WORLD_SIZE']) > 1:
+        backend = 'nccl' if torch.cuda.is_available() else 'gloo'
+        dist.init_process_group(backend)
+        rank, world = dist.get_rank(), dist.get_world_size()
+        if torch.cuda.is_available():
+            local = int(os.environ.get('LOCAL_RANK', 0))
+            torch.cuda.set_device(local)
+            return rank, world, torch.device('cuda', local)
+        return rank, world, torch.device('cpu')
+    return 0, 1, torch.device('cuda' if torch.cuda.is_available() else 'cpu')
+
+
+def _optimizer_tensors(optimizer: torch.optim.Optimizer) -> tuple[dict[str, torch.Tensor], dict]:
+    """Adam's state as flat tensors plus the JSON-able rest (safetensors holds tensors only)."""
+    state = optimizer.state_dict()
+    tensors, scalars = {}, {}
+    for index, values in state['state'].items():
+        for key, value in values.items():
+            if torch.is_tensor(value) and value.ndim > 0:
+                tensors[f'{OPTIMIZER_PREFIX}{index}.{key}'] = value
+            else:
+                scalars[f'{index}.{key}'] = float(value)
+    return tensors, {'scalars': scalars, 'param_groups': state['param_groups']}
+
+
+def _restore_optimizer(optimizer: torch.optim.Optimizer, tensors: dict[str, torch.Tensor],
+                       saved: dict) -> None:
+    state: dict[int, dict] = {}
+    for name, value in tensors.items():
+        if name.startswith(OPTIMIZER_PREFIX):
+            index, key = name[len(OPTIMIZER_PREFIX):].split('.', 1)
+            state.setdefault(int(index), {})[key] = value
+    for name, value in saved['scalars'].items():
+        index, key = name.split('.', 1)
+        state.setdefault(int(index), {})[key] = torch.tensor(value)
+    optimizer.load_state_dict({'state': state, 'param_groups': saved['param_groups']})
+
+
+def train(data: str | Path, preset: str, out: str | Path, split_level: str = 's1',
+          epochs: int | None = None, resume: bool = False, seed: int = 0,
+          max_train: int | None = None, max_val: int | None = None, workers: int = 0,
+          init: str | Path | None = None, lr: float | None = None, progress: bool = True) -> dict:
+    """Train a preset on a dataset split level ('s1' or 's2'); return the final history entry.
+
+    lr replaces the preset's starting rate (the schedule's decays follow it), and is recorded as
+    the run's train config in every checkpoint.
+    """
+    data, out = Path(data), Path(out)
+    if split_level not in ('s1', 's2'):
+        raise ValueError(f'split must be s1 or s2, got {split_level!r}')
+    model_config = P2RNetConfig.from_preset(preset)
+    train_config = TrainConfig.from_preset(preset)
+    if lr is not None:
+        train_config = dataclasses.replace(train_config, lr=lr)
+    loss_config = LossConfig.from_preset(preset)
+    decode_config = DecodeConfig.from_preset(preset)
+    epochs = epochs or train_config.epochs
+    train_samples = list(open_dataset(data, f'{split_level}/train'))[:max_train]
+    val_samples = list(open_dataset(data, f'{split_level}/val'))[:max_val]
+    if not train_samples or not val_samples:
+        raise ValueError(f'{data}: split {split_level} needs training and validation sequences')
+    if out.exists() and any(out.iterdir()) and not resume:
+        raise ValueError(f'{out} is not empty; pass --resume to continue the run there')
+    # What names the training data in every checkpoint, the manifest hash read once, and the
+    # typical sizes of its targets per class, which decoding fits boxes to (decode_boxes).
+    sizes = target_class_sizes(train_samples, decode_config.size_templates)
+    data_info = {'manifest_sha256': sha256_file(data / MANIFEST), 'train_sequences': len(train_samples),
+                 'val_sequences': len(val_samples), 'init': None if init is None else str(init),
+                 'class_sizes': sizes_to_json(sizes)}
+    rank, world, device = _distributed()
+    torch.manual_seed(seed + rank)
+    out.mkdir(parents=True, exist_ok=True)
+
+    model = P2RNet(model_config).to(device)
+    optimizer = torch.optim.AdamW(model.parameters(), lr=train_config.lr,
+                                  weight_decay=train_config.weight_decay)
+    history: list[dict] = []
+    start_epoch, best_map = 0, -math.inf
+    if resume:
+        tensors, meta = load_checkpoint(out / 'last')
+        model.load_state_dict(model_tensors(tensors))
+        _restore_optimizer(optimizer, tensors, meta['optimizer'])
+        start_epoch, best_map, history = meta['epoch'] + 1, meta['best_map'], meta['history']
+    elif init is not None:
+        # Continue from earlier weights with a fresh schedule. The sizes that shape no parameter
+        # (num_frames, num_seeds, num_draws, ...) may differ: a fine-tune to a new timeline.
+        tensors, _ = load_checkpoint(init)
+        try:
+            missing, unexpected = model.load_state_dict(model_tensors(tensors), strict=False)
+        except RuntimeError as error:  # a tensor of another shape
+            raise ValueError(f'--init {init} does not fit preset {preset!r}: '
+                             f'{str(error).splitlines()[0]}') from None
+        # Weights from before the scene context (session 9) leave it at its zero start.
+        misfits = sorted(unexpected) + [name for name in missing if not name.startswith('scene.')]
+        if misfits:
+            raise ValueError(f'--init {init} does not fit preset {preset!r}: it lacks or adds '
+                             f'{", ".join(misfits[:4])}{" ..." if len(misfits) > 4 else ""}')
+    # A shorter or longer run than the preset's keeps the shape of its schedule.
+    scale = epochs / train_config.epochs
+    milestones = sorted({round(m * scale) for m in train_config.milestones} - {0}) or [epochs]
+    if resume:
+        # The saved rate may already include the decay at start_epoch, which the scheduler's first
+        # step applies again: start from the rate of the epoch before, in closed form.
+        decays = sum(m <= start_epoch - 1 for m in milestones)
+        for group in optimizer.param_groups:
+            group['lr'] = group['initial_lr'] * train_config.gamma ** decays
+    # A resumed optimiser carries its groups' initial_lr, which last_epoch > -1 needs.
+    scheduler = torch.optim.lr_scheduler.MultiStepLR(optimizer, milestones, train_config.gamma,
+                                                     last_epoch=start_epoch - 1)
+    trained = torch.nn.parallel.DistributedDataParallel(model) if world > 1 else model
+
+    targets = Counter(label for sample in train_samples for label in sample.target_labels)
+    label_weights = class_weights([targets[name] for name in CLASSES], loss_config.class_balance).to(device)
+    examples = ExampleSet(train_samples, model_config.num_frames, AugmentConfig(), seed)
+    sampler = DistributedSampler(examples, world, rank, seed=seed) if world > 1 else None
+    val_examples = evaluation_examples(val_samples, model_config.num_frames)
+    val_truth = ground_truth(val_examples)
+    if rank == 0:
+        print(f'P2R-Net {preset}: {count_parameters(model):,} parameters, {len(train_samples)} '
+              f'training and {len(val_samples)} validation sequences, device {device}')
+    for epoch in range(start_epoch, epochs):
+        examples.epoch = epoch
+        if sampler is not None:
+            sampler.set_epoch(epoch)
+        loader = DataLoader(examples, batch_size=train_config.batch_size, shuffle=sampler is None,
+                            sampler=sampler, num_workers=workers, drop_last=True,
+                            generator=torch.Generator().manual_seed(seed + epoch))
+        trained.train()
+        sums = {term: 0.0 for term in (*LOSS_TERMS, 'total')}
+        began = time.perf_counter()
+        bar = tqdm(loader, desc=f'epoch {epoch + 1}/{epochs}', disable=not progress or rank != 0)
+        for step, batch in enumerate(bar, 1):
+            batch = {k: v.to(device) for k, v in batch.items()}
+            enc, outputs = trained(batch['joints'], batch['mask'])
+            losses = compute_loss(enc, outputs, batch['boxes'], batch['labels'], batch['box_mask'],
+                                  loss_config, batch['interaction'] if loss_config.interaction_votes
+                                  else None, label_weights)
+            optimizer.zero_grad(set_to_none=True)
+            losses['total'].backward()
+            optimizer.step()
+            for term in sums:
+                sums[term] += float(losses[term].detach())
+            bar.set_postfix(loss=f'{sums["total"] / step:.3f}')
+        lr = optimizer.param_groups[0]['lr']  # the rate this epoch trained at
+        scheduler.step()
+        if rank != 0:
+            continue
+        ml, _, _ = detect(model, val_examples, decode_config, sizes, progress=progress)
+        val = score(ml, val_truth)
+        entry = {'epoch': epoch, 'lr': lr,
+                 'seconds': time.perf_counter() - began,
+                 'train_sequences_per_s': len(loader) * train_config.batch_size * world
+                 / (time.perf_counter() - began),
+                 'loss': {k: v / max(len(loader), 1) for k, v in sums.items()},
+                 'val_map@0.25': val['map@0.25'], 'val_map@0.5': val['map@0.5']}
+        history.append(entry)
+        print(f'epoch {epoch + 1}: loss {entry["loss"]["total"]:.3f}, val mAP@0.25 '
+              f'{val["map@0.25"]:.3f}, mAP@0.5 {val["map@0.5"]:.3f}')
+        base = {'epoch': epoch, 'history': history, 'metrics': {
+            'val_map@0.25': val['map@0.25'], 'val_map@0.5': val['map@0.5'],
+            'val_ap@0.5': val['ap@0.5']}}
+        if val['map@0.5'] > best_map:
+            best_map = val['map@0.5']
+            save_checkpoint(out / 'best', model.state_dict(), checkpoint_meta(
+                preset, model_config, train_config, loss_config, decode_config, data, split_level,
+                data_info, {**base, 'best_map': best_map}))
+        opt_tensors, opt_meta = _optimizer_tensors(optimizer)
+        save_checkpoint(out / 'last', {**model.state_dict(), **opt_tensors}, checkpoint_meta(
+            preset, model_config, train_config, loss_config, decode_config, data, split_level,
+            data_info, {**base, 'best_map': best_map, 'optimizer': opt_meta}))
+        with atomic_output(out / 'history.json') as tmp:
+            tmp.write_text(json.dumps(history, indent=1) + '\n')
+        plot_history(history, out / 'curves.png')
+    if world > 1:
+        dist.destroy_process_group()
+    return history[-1] if history else {}

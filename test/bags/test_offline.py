@@ -1,0 +1,261 @@
+"""Recordings end to end: offline bag processing, replay into the live node, and bad recordings."""
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import spin_until
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from visualization_msgs.msg import Marker, MarkerArray
+
+from p2r_ros.bags.bag import bag_topics, read_messages
+from p2r_ros.bags.offline import process_bag
+from p2r_ros.bags.recording import read_ground_truth, write_recording
+from p2r_ros.cli import main
+from p2r_ros.core.layout import Prediction
+from p2r_ros.core.trajectory import Trajectory
+from p2r_ros.messages.markers import layout_from_markers
+from p2r_ros.messages.topics import GROUND_TRUTH_TOPIC, LAYOUT_TOPIC
+from p2r_ros.messages.topics import RECORDED_POSES_TOPIC as POSES
+from p2r_ros.ros.node import P2RNode
+from p2r_ros.ros.replay import Replayer
+from p2r_ros.streaming.params import defaults
+
+SETTINGS = dict(window_s=20.0, min_window_s=5.0, inference_rate_hz=2.0, num_samples=3)
+SECONDS = 30
+
+
+@pytest.fixture(scope='module')
+def recording(tmp_path_factory, sample_30hz):
+    """The first 30 s of a generated 30 fps sequence as an MCAP bag, with its ground truth."""
+    path = tmp_path_factory.mktemp('rec') / 'rec.mcap'
+    traj = Trajectory.from_array(sample_30hz.joints[:30 * SECONDS], fps=30.0)
+    write_recording(path, traj, 30.0, ground_truth=(sample_30hz.target_boxes, sample_30hz.target_labels))
+    return path
+
+
+def values(**changes):
+    return {**defaults(), **SETTINGS, **changes}
+
+
+def test_offline_processing_is_deterministic_and_copies_the_recording(tmp_path, recording,
+                                                                       shipped_predictor):
+    first = process_bag(recording, POSES, shipped_predictor, values(), out_bag=tmp_path / 'a.mcap',
+                        progress=False)
+    second = process_bag(recording, POSES, shipped_predictor, values(), out_bag=tmp_path / 'b.mcap',
+                         progress=False)
+    assert first.counters == second.counters and first.counters['accepted'] == 30 * SECONDS
+    assert [(t, p) for t, p in first.predictions] == [(t, p) for t, p in second.predictions]
+    # Ticks at whole multiples of the 0.5 s period of bag time, from 5 s of poses on.
+    ticks = [t for t, _ in first.predictions]
+    assert all(t % 500_000_000 == 0 for t in ticks) and len(ticks) >= 2 * (SECONDS - 5) - 1
+    # Same messages (decoded: rclpy leaves CDR padding bytes unset, so raw bytes may differ there).
+    a = [(m.topic, m.log_time_ns, m.decode()) for m in read_messages(tmp_path / 'a.mcap')]
+    assert a == [(m.topic, m.log_time_ns, m.decode()) for m in read_messages(tmp_path / 'b.mcap')]
+    copied = [(m.topic, m.log_time_ns, m.raw) for m in read_messages(recording)]
+    assert [(m.topic, m.log_time_ns, m.raw) for m in read_messages(tmp_path / 'a.mcap', [
+        POSES, GROUND_TRUTH_TOPIC])] == copied  # the recording is copied byte for byte
+    assert bag_topics(tmp_path / 'a.mcap')['/p2r/layout'] == 'visualization_msgs/msg/MarkerArray'
+    # The markers in the bag are the predictions, stamped with the newest pose of their window.
+    layouts = [m for m in read_messages(tmp_path / 'a.mcap', ['/p2r/layout'])]
+    assert len(layouts) == len(first.predictions)
+    for message, (tick, prediction) in zip(layouts, first.predictions, strict=True):
+        parsed = layout_from_markers(message.decode())
+        assert message.log_time_ns == tick
+        assert [b.label for b in parsed.boxes] == [b.label for b in prediction.ml.boxes]
+        if parsed.boxes:
+            assert tick - 34_000_000 < parsed.stamp_ns <= tick
+
+
+def test_replayed_bag_gives_the_live_node_the_offline_layouts(ros_context, executor, recording,
+                                                             shipped_predictor):
+    offline = process_bag(recording, POSES, shipped_predictor, values(num_samples=0), progress=False)
+    by_stamp = {p.ml.stamp_ns: p.ml for _, p in offline.predictions}
+    node = P2RNode(shipped_predictor, context=ros_context, parameter_overrides=[
+        Parameter('use_sim_time', value=True), Parameter('input_reliability', value='reliable'),
+        Parameter('input_depth', value=2000), *[Parameter(k, value=v) for k, v in SETTINGS.items()]])
+    executor.add_node(node)
+    replayer = Replayer(str(recording), [POSES], rate=2.0, context=ros_context)
+    probe = replayer  # the replayer node also records the layouts
+    got: list[MarkerArray] = []
+    probe.create_subscription(MarkerArray, LAYOUT_TOPIC, got.append,
+                              QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+    executor.add_node(replayer)
+    stop = threading.Event()
+    assert spin_until(executor, lambda: replayer.publishers_by_topic[POSES].get_subscription_count()
+                      and node.layout_pub.get_subscription_count())
+    player = threading.Thread(target=replayer.play, args=(stop,))
+    player.start()
+    spin_until(executor, lambda: not player.is_alive(), timeout_s=30.0)
+    spin_until(executor, lambda: False, timeout_s=1.0)
+    stop.set()
+    player.join()
+    assert replayer.sent == 30 * SECONDS and node.counters()['accepted'] == 30 * SECONDS
+    live = [layout_from_markers(m) for m in got]
+    live = [layout for layout in live if layout.boxes]
+    matched = [layout for layout in live if layout.stamp_ns in by_stamp]
+    # The live timer fires at the same instants of bag time; only a pose arriving in the same
+    # instant as a tick can land on the other side of it.
+    assert len(live) >= 10 and len(matched) >= 0.7 * len(live)
+    for layout in matched:
+        expected = by_stamp[layout.stamp_ns]
+        assert [b.label for b in layout.boxes] == [b.label for b in expected.boxes]
+        np.testing.assert_allclose([b.center for b in layout.boxes], [b.center for b in expected.boxes],
+                                   atol=1e-5)
+    node.destroy_node()
+
+
+def test_predict_bag_command_writes_the_layout_bag_and_json(tmp_path, recording, capsys):
+    code = main(['predict', str(recording), '--out', str(tmp_path / 'layout.json'), '--out-bag',
+                 str(tmp_path / 'layout.mcap'), '--quiet', '--samples', '2'])
+    assert code == 0
+    prediction = Prediction.from_dict(__import__('json').loads((tmp_path / 'layout.json').read_text()))
+    assert len(prediction.samples) == 2
+    topics = bag_topics(tmp_path / 'layout.mcap')
+    assert set(topics) == {POSES, GROUND_TRUTH_TOPIC, '/p2r/layout', '/p2r/layout_samples'}
+    boxes, labels = read_ground_truth(tmp_path / 'layout.mcap')
+    assert len(boxes) == len(labels) > 0
+    assert 'pose messages' in capsys.readouterr().out
+
+
+def _damaged(tmp_path, recording, kind):
+    if kind == 'missing':
+        return tmp_path / 'nothing.mcap'
+    if kind == 'truncated':
+        path = tmp_path / 'cut.mcap'
+        data = recording.read_bytes()
+        path.write_bytes(data[:len(data) // 2])
+        return path
+    if kind == 'not a bag':
+        path = tmp_path / 'notes.mcap'
+        path.write_text('these are not the bytes you are looking for')
+        return path
+    if kind == 'unknown storage':
+        path = tmp_path / 'bag'
+        path.mkdir()
+        (path / 'metadata.yaml').write_text('rosbag2_bagfile_information:\n  storage_identifier: hdf5\n')
+        return path
+    raise AssertionError(kind)
+
+
+@pytest.mark.parametrize('kind', ['missing', 'truncated', 'not a bag', 'unknown storage'])
+def test_bad_recordings_fail_in_one_line_and_leave_nothing(tmp_path, recording, capsys, kind):
+    bag = _damaged(tmp_path, recording, kind)
+    out, out_bag = tmp_path / 'out.json', tmp_path / 'out.mcap'
+    code = main(['predict', str(bag), '--out', str(out), '--out-bag', str(out_bag), '--quiet'])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 1 and len(err) == 1 and err[0].startswith('p2r: error:'), err
+    assert not out.exists() and not out_bag.exists()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith('.out')]  # no partial files
+
+
+@pytest.mark.parametrize('args, message', [
+    (['--topic', '/other'], 'has no topic /other'),
+    (['--topic', GROUND_TRUTH_TOPIC], 'carries visualization_msgs/msg/MarkerArray'),
+])
+def test_wrong_topics_are_named(tmp_path, recording, capsys, args, message):
+    code = main(['predict', str(recording), '--out', str(tmp_path / 'o.json'), '--quiet', *args])
+    assert code == 1 and message in capsys.readouterr().err
+    assert not (tmp_path / 'o.json').exists()
+
+
+def test_empty_bag_and_unwritable_outputs(tmp_path, recording, capsys):
+    from p2r_ros.bags.bag import BagWriter
+
+    empty = tmp_path / 'empty.mcap'
+    with BagWriter(empty):
+        pass
+    assert main(['predict', str(empty), '--out', str(tmp_path / 'o.json'), '--quiet']) == 1
+    assert 'holds no messages' in capsys.readouterr().err
+    blocker = tmp_path / 'a_file'
+    blocker.write_text('')  # a path through a file is unwritable for every user, root included
+    assert main(['predict', str(recording), '--out-bag', str(blocker / 'o.mcap'), '--quiet']) == 1
+    assert 'does not exist' in capsys.readouterr().err
+    assert main(['predict', str(recording), '--out', str(blocker / 'o.json'), '--quiet']) == 1
+    assert 'not a writable directory' in capsys.readouterr().err
+
+
+def test_replay_console_script_stops_cleanly_and_explains_bad_bags(tmp_path, recording):
+    script = Path(sys.executable).parent / 'p2r_replay'
+    bad = subprocess.run([str(script), str(tmp_path / 'none.mcap')], capture_output=True, text=True,
+                         timeout=60)
+    assert bad.returncode == 2 and bad.stderr.strip().splitlines()[-1].startswith('p2r_replay: bag')
+    proc = subprocess.Popen([str(script), str(recording), '--loop'], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, env=os.environ.copy())
+    try:
+        try:
+            proc.wait(timeout=3.0)
+        except subprocess.TimeoutExpired:
+            pass
+        assert proc.poll() is None, proc.stdout.read().decode()  # still playing (in a loop)
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=20) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
+def test_sqlite3_recordings_go_through_the_same_pipeline(tmp_path, sample_30hz, recording, shipped_predictor):
+    path = tmp_path / 'rec_db3'
+    traj = Trajectory.from_array(sample_30hz.joints[:30 * SECONDS], fps=30.0)
+    write_recording(path, traj, 30.0, storage='sqlite3')
+    assert (path / 'rec_db3.db3').is_file()
+    from_db3 = process_bag(path, POSES, shipped_predictor, values(num_samples=0),
+                           out_bag=tmp_path / 'out_db3', storage='sqlite3', progress=False)
+    from_mcap = process_bag(recording, POSES, shipped_predictor, values(num_samples=0), progress=False)
+    assert [p.ml for _, p in from_db3.predictions] == [p.ml for _, p in from_mcap.predictions]
+    assert bag_topics(tmp_path / 'out_db3')['/p2r/layout'] == 'visualization_msgs/msg/MarkerArray'
+
+
+def test_worker_processes_give_the_single_process_output(tmp_path, recording, shipped_predictor):
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # as in the workers, so that the float sums run in the same order
+    try:
+        one = process_bag(recording, POSES, shipped_predictor, values(), out_bag=tmp_path / '1.mcap',
+                          progress=False)
+    finally:
+        torch.set_num_threads(threads)
+    two = process_bag(recording, POSES, shipped_predictor, values(), out_bag=tmp_path / '2.mcap',
+                      progress=False, workers=2)
+    assert [(t, p) for t, p in one.predictions] == [(t, p) for t, p in two.predictions]
+    assert [(m.topic, m.log_time_ns, m.decode()) for m in read_messages(tmp_path / '1.mcap')] == \
+        [(m.topic, m.log_time_ns, m.decode()) for m in read_messages(tmp_path / '2.mcap')]
+    with pytest.raises(ValueError, match='workers'):
+        process_bag(recording, POSES, shipped_predictor, values(), workers=0)
+
+
+def test_a_silent_input_deletes_the_layouts_once_as_the_node_does(tmp_path, sample_30hz,
+                                                                   shipped_predictor):
+    from p2r_ros.bags.bag import BagWriter
+    from p2r_ros.messages.poses import pose_array
+
+    # 15 s of poses, 15 s of silence (a tracker that lost the person), 15 s of poses again.
+    path, start = tmp_path / 'pause.mcap', 1_700_000_000_000_000_000
+    frames = [k for k in range(30 * 45) if not 30 * 15 <= k < 30 * 30]
+    with BagWriter(path) as bag:
+        for k in frames:
+            stamp = start + k * 33_333_333
+            bag.write(POSES, pose_array(sample_30hz.joints[k], stamp, 'world'), stamp)
+    result = process_bag(path, POSES, shipped_predictor,
+                         values(stale_timeout_s=5.0, score_threshold=0.0), out_bag=tmp_path / 'out.mcap',
+                         progress=False)
+    assert result.counters['stale_clears'] == 1 and result.counters['skipped_stale_input'] >= 1
+    layouts = [(m.log_time_ns, m.decode())
+               for m in read_messages(tmp_path / 'out.mcap', ['/' + LAYOUT_TOPIC])]
+    cleared = [t for t, msg in layouts if msg.markers
+               and all(m.action == Marker.DELETE for m in msg.markers)]
+    last_pose_s = (frames[30 * 15 - 1] * 33_333_333) / 1e9
+    # The first tick (2 Hz) at least stale_timeout_s after the last pose, and nothing from the old
+    # window until the poses come back.
+    assert [round((t - start) / 1e9, 1) for t in cleared] == [np.ceil((last_pose_s + 5.0) * 2) / 2]
+    between = [t for t, msg in layouts if cleared[0] < t < start + 30 * 10**9]
+    assert between == []
+    assert any(t > start + 30 * 10**9 for t, _ in layouts)  # layouts again once poses return

@@ -1,0 +1,44 @@
+"""The node's parameters: one definition, the documented file, and the checks offline runs share."""
+
+from pathlib import Path
+
+import pytest
+
+from p2r_ros.streaming.params import (
+    PARAMS,
+    defaults,
+    load_params_file,
+    make_settings,
+    make_style,
+    make_window,
+)
+
+CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'p2r_node.yaml'
+
+
+def test_the_documented_file_holds_every_parameter_at_its_default():
+    assert load_params_file(CONFIG) == defaults()
+    text = CONFIG.read_text()
+    for param in PARAMS:  # every parameter is documented in the file, above its line
+        assert f'    {param.name}: ' in text, param.name
+
+
+def test_values_build_the_pipeline_objects():
+    values = defaults()
+    window = make_window(values)
+    assert window.span_s == 0.0 and len(window) == 0
+    assert make_settings(values).num_samples == values['num_samples']
+    assert make_style({**values, 'box_alpha': 0.7}).box_alpha == 0.7
+
+
+@pytest.mark.parametrize('body, message', [
+    ('p2r_node:\n  ros__parameters:\n    window_seconds: 3.0\n', 'unknown p2r_node parameters'),
+    ('p2r_node:\n  ros__parameters:\n    convention: sideways\n', 'convention must be one of ros, unity'),
+    ('other_node:\n  ros__parameters: {}\n', 'no "p2r_node: ros__parameters:" block'),
+    ('p2r_node: [1, 2\n', 'cannot read parameter file'),
+])
+def test_bad_parameter_files_are_refused_with_the_reason(tmp_path, body, message):
+    path = tmp_path / 'params.yaml'
+    path.write_text(body)
+    with pytest.raises(ValueError, match=message):
+        load_params_file(path)
