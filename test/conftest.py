@@ -1,11 +1,11 @@
-"""Shared test set-up: ROS discovery stays on this machine, and the shared data is found."""
+"""Test set-up: ROS discovery stays on this machine; fixtures for the bundled data and the model."""
 
 import os
 from pathlib import Path
 
 import pytest
 
-SHARED = Path(__file__).resolve().parents[1].parent / 'shared'
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def pytest_configure(config: pytest.Config) -> None:
@@ -17,17 +17,15 @@ def pytest_configure(config: pytest.Config) -> None:
 
 @pytest.fixture(scope='session')
 def demo_joints_path() -> Path:
-    """The VirtualHome demo trajectory that ships in ../shared/data."""
-    path = SHARED / 'data' / 'pose2room_demo_input_joints.npy'
-    assert path.is_file(), f'{path} missing: CI must have ../shared beside the project'
-    return path
+    """The Pose2Room paper's VirtualHome demo trajectory, bundled in examples/ (MIT licence)."""
+    return ROOT / 'examples' / 'pose2room_demo_input_joints.npy'
 
 
 @pytest.fixture(scope='session')
 def sample_30hz(tmp_path_factory):
     """One generated sequence stored at 30 frames per second, as a live source would send it."""
-    from p2r_ros.data import open_dataset
     from p2r_ros.synth.dataset import default_options, generate_dataset
+    from p2r_ros.training.data import open_dataset
 
     out = tmp_path_factory.mktemp('gen30') / 'data'
     generate_dataset(out, default_options(1, rooms=1, seed=11, fps=30.0), workers=1, progress=False)
@@ -37,7 +35,7 @@ def sample_30hz(tmp_path_factory):
 @pytest.fixture(scope='session')
 def shipped_predictor():
     """The shipped small model, loaded once."""
-    from p2r_ros.predictor import Predictor
+    from p2r_ros.inference.predictor import Predictor
 
     return Predictor.load()
 
