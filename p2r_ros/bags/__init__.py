@@ -5,7 +5,7 @@ the node's pipeline run over a bag on bag time (`process_bag`).
 from p2r_ros.core.lazy import lazy_attributes
 
 _MODULES = {
-    'BagError': 'bag',
+    'BagError': 'errors',
     'BagMessage': 'bag',
     'BagWriter': 'bag',
     'bag_topics': 'bag',

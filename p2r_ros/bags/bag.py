@@ -21,16 +21,14 @@ from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.rosbag2 import CompressionFormat, CompressionMode, Reader, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
+from p2r_ros.bags.errors import BagError
+
 STORAGES = ('mcap', 'sqlite3')
 _PLUGINS = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 _SUFFIXES = {'.mcap': 'mcap', '.db3': 'sqlite3'}
 METADATA = 'metadata.yaml'
 # rosbag2 stores log times as uint64 nanoseconds.
 _MAX_STAMP_NS = 2**64 - 1
-
-
-class BagError(ValueError):
-    """A bag that cannot be read or written, with a reason the user can act on."""
 
 
 def message_class(msgtype: str) -> type:

@@ -21,20 +21,13 @@ from p2r_ros.bags.bag import BagMessage, BagWriter, read_messages, require_topic
 from p2r_ros.core.layout import Prediction
 from p2r_ros.core.trajectory import Trajectory
 from p2r_ros.inference.predictor import Predictor
-from p2r_ros.messages.cdr import MarkerRecord
 from p2r_ros.messages.k4a import K4ABodySelector
-from p2r_ros.messages.markers import (
-    MARKER_ARRAY_TYPE,
-    MarkerSlots,
-    layout_markers,
-    sample_markers,
-    serialize_markers,
-    stamp_from_msg,
-)
+from p2r_ros.messages.markers import MARKER_ARRAY_TYPE, stamp_from_msg
 from p2r_ros.messages.poses import parse_pose_array
-from p2r_ros.messages.topics import LAYOUT_TOPIC, SAMPLES_TOPIC
+from p2r_ros.streaming.errors import RejectedFrameError
+from p2r_ros.streaming.output import LayoutOutput
 from p2r_ros.streaming.params import make_settings, make_source, make_style, make_window
-from p2r_ros.streaming.stream import Job, LayoutStream, RejectedFrameError, run_job
+from p2r_ros.streaming.stream import Job, LayoutStream, run_job
 
 INPUT_TYPES = {'pose_array': 'geometry_msgs/msg/PoseArray', 'k4a_marker_array': MARKER_ARRAY_TYPE}
 
@@ -121,121 +114,113 @@ def process_bag(bag: str | Path, topic: str, predictor: Predictor, values: Mappi
         raise ValueError('workers > 1 need a predictor loaded from a checkpoint (Predictor.load)')
     require_topic(bag, topic, INPUT_TYPES[values['input_type']])
     stream = LayoutStream(predictor, make_source(values), make_window(values), make_settings(values))
-    style, output_frame = make_style(values), values['output_frame']
-    period_ns = round(1e9 / values['inference_rate_hz'])
-    ml_slots, sample_slots = MarkerSlots(), MarkerSlots()
-    result = OfflineResult()
     writer = BagWriter(out_bag, storage=storage, force=force) if out_bag is not None else None
-
-    # Writes wait in log-time order until the inference of every tick before them is done.
-    pending: deque = deque()
-    ticks_pending = 0  # the 'tick' entries of pending
     pool = (ProcessPoolExecutor(workers, initializer=_start_worker,
                                 initargs=(predictor.meta['checkpoint'], str(predictor.device)))
             if workers > 1 else None)
-
-    shown: list[tuple[str, int]] = []  # frame and stamp of the layouts on display, as the node's
-    stale_clears = 0  # layouts deleted because the input went silent (the node's counter)
-
-    def write_markers(topic: str, markers: list[MarkerRecord], frame: str, stamp: int, at_ns: int) -> None:
-        writer.write_raw('/' + topic, MARKER_ARRAY_TYPE, serialize_markers(markers, frame, stamp), at_ns)
-
-    def publish(at_ns: int, job: Job, prediction: Prediction) -> None:
-        result.predictions.append((at_ns, prediction))
-        result.last_window = job.window
-        frame = output_frame or job.window.frame_id
-        stamp = int(job.window.timestamps_ns[-1])
-        shown[:] = [(frame, stamp)]
-        if writer is not None:
-            write_markers(LAYOUT_TOPIC, ml_slots.update(layout_markers(prediction.ml, style)), frame,
-                          stamp, at_ns)
-            if job.with_samples:
-                write_markers(SAMPLES_TOPIC, sample_slots.update(sample_markers(prediction.samples, style)),
-                              frame, stamp, at_ns)
-
-    def flush(wait_for: int) -> None:
-        """Write from the front while its inference is done; wait while more than `wait_for` ticks
-        are in flight.
-        """
-        nonlocal ticks_pending
-        while pending:
-            kind, *item = pending[0]
-            if kind == 'tick':
-                at_ns, job, future = item
-                if not future.done() and ticks_pending <= wait_for:
-                    return
-                publish(at_ns, job, future.result())
-                ticks_pending -= 1
-            elif writer is not None:
-                writer.write_raw(*item)
-            pending.popleft()
-
-    def clear_shown(at_ns: int) -> None:
-        """The node's stale clear: DELETE what is on display once the input went silent."""
-        nonlocal stale_clears
-        (frame, stamp), = shown
-        shown.clear()
-        stale_clears += 1
-        if writer is not None:
-            write_markers(LAYOUT_TOPIC, ml_slots.clear(), frame, stamp, at_ns)
-            write_markers(SAMPLES_TOPIC, sample_slots.clear(), frame, stamp, at_ns)
-
-    def stale_tick() -> int | None:
-        """The first tick at which the input counts as stale, if layouts are on display."""
-        stale_from = stream.stale_from_ns()
-        if not shown or stale_from is None:
-            return None
-        return _tick_at_or_after(stale_from, period_ns)
-
-    def tick(at_ns: int) -> None:
-        nonlocal ticks_pending
-        job = stream.take_job(want_samples=True, now_ns=at_ns)
-        if stream.input_is_stale(at_ns) and shown:
-            flush(0)  # every layout before the clear is written first
-            clear_shown(at_ns)
-        if job is not None:
-            future = pool.submit(_run_in_worker, job) if pool else _done(stream.run(job))
-            pending.append(('tick', at_ns, job, future))
-            ticks_pending += 1
-            flush(2 * workers)
-
-    def run() -> None:
-        next_tick = None
-        messages = read_messages(bag)
-        bar = tqdm(_frames(messages, topic, values, stream), desc='messages', unit='msg',
-                   disable=not progress, total=None)
-        for message, frame in bar:
-            if next_tick is None:
-                next_tick = _tick_at_or_after(message.log_time_ns, period_ns)
-            while message.log_time_ns > next_tick:
-                tick(next_tick)
-                next_tick += period_ns
-                if stream.window.frames_since_mark == 0 and message.log_time_ns > next_tick:
-                    # Nothing new until this message: the ticks in between would all be skipped,
-                    # but for the one at which a silent input's layouts are deleted.
-                    resume = _tick_at_or_after(message.log_time_ns, period_ns)
-                    stale = stale_tick()
-                    next_tick = resume if stale is None else min(resume, max(stale, next_tick))
-            if frame is not None:
-                try:
-                    stream.add(*frame, arrival_ns=message.log_time_ns)
-                except RejectedFrameError:
-                    pass  # counted by the stream, as the node counts it
-            pending.append(('raw', message.topic, message.msgtype, message.raw, message.log_time_ns))
-            flush(2 * workers)
-        if next_tick is not None:
-            tick(next_tick)  # the timer fires once more after the last message, as a live node's would
-        flush(0)
-
+    run = _BagRun(stream, values, writer, pool, workers)
+    messages = tqdm(_frames(read_messages(bag), topic, values, stream), desc='messages', unit='msg',
+                    disable=not progress, total=None)
     try:
         if writer is None:
-            run()
+            run.feed(messages)
         else:
             with writer:
-                run()
+                run.feed(messages)
     finally:
         if pool is not None:
             pool.shutdown(cancel_futures=True)
-    result.counters = {**stream.counters(), 'inferences': len(result.predictions),
-                       'stale_clears': stale_clears}
-    return result
+    run.result.counters = {**stream.counters(), 'inferences': len(run.result.predictions),
+                           'stale_clears': run.output.stale_clears}
+    return run.result
+
+
+class _BagRun:
+    """One pass over a bag: the node's timer ticks on log time, and every write in log-time order.
+
+    A tick's markers are written once its inference is done, so the bag's own messages logged after
+    the tick wait in `pending` behind it; with worker processes several ticks are in flight at once.
+    """
+
+    def __init__(self, stream: LayoutStream, values: Mapping[str, object], writer: BagWriter | None,
+                 pool: ProcessPoolExecutor | None, workers: int) -> None:
+        self.stream, self.writer, self.pool = stream, writer, pool
+        self.period_ns = round(1e9 / values['inference_rate_hz'])
+        self.in_flight = 2 * workers  # ticks allowed to wait for their inference before reading on
+        self.output = LayoutOutput(self._write_markers, make_style(values), values['output_frame'])
+        self.result = OfflineResult()
+        self.pending: deque = deque()  # ('tick', at_ns, job, future) or ('raw', topic, type, data, at_ns)
+        self.ticks_pending = 0
+        self._write_at_ns = 0  # log time of the markers being written
+
+    def _write_markers(self, topic: str, data: bytes) -> None:
+        if self.writer is not None:
+            self.writer.write_raw('/' + topic, MARKER_ARRAY_TYPE, data, self._write_at_ns)
+
+    def feed(self, frames: Iterator[tuple[BagMessage, tuple | None]]) -> None:
+        """Every message in log-time order, with the ticks that fall between them."""
+        next_tick = None
+        for message, frame in frames:
+            if next_tick is None:
+                next_tick = _tick_at_or_after(message.log_time_ns, self.period_ns)
+            while message.log_time_ns > next_tick:
+                self.tick(next_tick)
+                next_tick = self._next_tick_before(message.log_time_ns, next_tick + self.period_ns)
+            if frame is not None:
+                try:
+                    self.stream.add(*frame, arrival_ns=message.log_time_ns)
+                except RejectedFrameError:
+                    pass  # counted by the stream, as the node counts it
+            self.pending.append(('raw', message.topic, message.msgtype, message.raw, message.log_time_ns))
+            self.flush(self.in_flight)
+        if next_tick is not None:
+            self.tick(next_tick)  # the timer fires once more after the last message, as a live node's would
+        self.flush(0)
+
+    def _next_tick_before(self, log_time_ns: int, next_tick: int) -> int:
+        """The next tick that can do anything before a message: with nothing new until it, the
+        ticks in between would all be skipped, but for the one at which a silent input's layouts
+        are deleted.
+        """
+        if self.stream.window.frames_since_mark or log_time_ns <= next_tick:
+            return next_tick
+        resume = _tick_at_or_after(log_time_ns, self.period_ns)
+        stale_from = self.stream.stale_from_ns()
+        if not self.output.showing or stale_from is None:
+            return resume
+        return min(resume, max(_tick_at_or_after(stale_from, self.period_ns), next_tick))
+
+    def tick(self, at_ns: int) -> None:
+        """What the node's timer does: delete a stale input's layouts, and start a due inference."""
+        job = self.stream.take_job(want_samples=True, now_ns=at_ns)
+        if self.stream.input_is_stale(at_ns) and self.output.showing:
+            self.flush(0)  # every layout before the clear is written first
+            self._write_at_ns = at_ns
+            self.output.clear_stale()
+        if job is not None:
+            future = self.pool.submit(_run_in_worker, job) if self.pool else _done(self.stream.run(job))
+            self.pending.append(('tick', at_ns, job, future))
+            self.ticks_pending += 1
+            self.flush(self.in_flight)
+
+    def flush(self, wait_for: int) -> None:
+        """Write from the front while its inference is done; wait while more than `wait_for` ticks
+        are in flight.
+        """
+        while self.pending:
+            kind, *item = self.pending[0]
+            if kind == 'tick':
+                at_ns, job, future = item
+                if not future.done() and self.ticks_pending <= wait_for:
+                    return
+                self._publish(at_ns, job, future.result())
+                self.ticks_pending -= 1
+            elif self.writer is not None:
+                self.writer.write_raw(*item)
+            self.pending.popleft()
+
+    def _publish(self, at_ns: int, job: Job, prediction: Prediction) -> None:
+        self.result.predictions.append((at_ns, prediction))
+        self.result.last_window = job.window
+        self._write_at_ns = at_ns
+        self.output.publish(prediction, job.window, job.with_samples)

@@ -3,6 +3,9 @@
 from p2r_ros.core.lazy import lazy_attributes
 
 _MODULES = {
+    'CheckpointError': 'errors',
+    'InputError': 'errors',
+    'WindowError': 'errors',
     'load_checkpoint': 'checkpoint',
     'save_checkpoint': 'checkpoint',
     'load_trajectory': 'inputs',

@@ -9,6 +9,7 @@ callers never see the model's frame.
 import numpy as np
 
 from p2r_ros.core.skeleton import JOINT_INDEX, NUM_JOINTS, PARENTS, ROOT
+from p2r_ros.inference.errors import WindowError
 
 FOOT_JOINTS = tuple(JOINT_INDEX[n] for n in ('left_ankle', 'right_ankle', 'left_foot', 'right_foot'))
 # Height of the lowest foot joint above the floor when standing: the SMPL toe-base joint sits a few
@@ -18,19 +19,19 @@ _LOW_PERCENTILE = 5.0
 
 
 def check_window(joints: np.ndarray, mask: np.ndarray, times_s: np.ndarray) -> None:
-    """Raise a ValueError naming what is wrong with a (T, 22, 3) window, mask and times."""
+    """Raise a WindowError naming what is wrong with a (T, 22, 3) window, mask and times."""
     if joints.ndim != 3 or joints.shape[1:] != (NUM_JOINTS, 3):
-        raise ValueError(f'joints must have shape (T, {NUM_JOINTS}, 3), got {joints.shape}')
+        raise WindowError(f'joints must have shape (T, {NUM_JOINTS}, 3), got {joints.shape}')
     if mask.shape != joints.shape[:2]:
-        raise ValueError(f'mask must have shape {joints.shape[:2]}, got {mask.shape}')
+        raise WindowError(f'mask must have shape {joints.shape[:2]}, got {mask.shape}')
     if times_s.shape != (len(joints),):
-        raise ValueError(f'times must have shape ({len(joints)},), got {times_s.shape}')
+        raise WindowError(f'times must have shape ({len(joints)},), got {times_s.shape}')
     if len(joints) < 2:
-        raise ValueError(f'a window needs at least 2 frames, got {len(joints)}')
+        raise WindowError(f'a window needs at least 2 frames, got {len(joints)}')
     if not np.isfinite(times_s).all() or (np.diff(times_s) <= 0).any():
-        raise ValueError('frame times must be finite and strictly increasing')
+        raise WindowError('frame times must be finite and strictly increasing')
     if not mask[:, ROOT].any():
-        raise ValueError('the pelvis is missing in every frame')
+        raise WindowError('the pelvis is missing in every frame')
 
 
 def fill_missing(joints: np.ndarray, mask: np.ndarray) -> np.ndarray:

@@ -33,25 +33,15 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
-from p2r_ros.messages.k4a import K4ABodySelector
-
-try:  # a real ROS install has tf2; the PyPI wheels do not
-    import tf2_ros
-except ImportError:
-    tf2_ros = None
 from p2r_ros.core.layout import Prediction
 from p2r_ros.inference.predictor import Predictor
-from p2r_ros.messages.markers import (
-    MarkerSlots,
-    MarkerStyle,
-    layout_markers,
-    sample_markers,
-    serialize_markers,
-    stamp_from_msg,
-)
+from p2r_ros.messages.k4a import K4ABodySelector
+from p2r_ros.messages.markers import MarkerStyle, stamp_from_msg
 from p2r_ros.messages.poses import parse_pose_array
 from p2r_ros.messages.topics import DIAGNOSTICS_TOPIC, K4A_TOPIC, LAYOUT_TOPIC, POSES_TOPIC, SAMPLES_TOPIC
 from p2r_ros.ros.process import ros_process
+from p2r_ros.streaming.errors import RejectedFrameError
+from p2r_ros.streaming.output import LayoutOutput
 from p2r_ros.streaming.params import (
     NODE_NAME,
     PARAM_BY_NAME,
@@ -66,7 +56,12 @@ from p2r_ros.streaming.params import (
     make_style,
     make_window,
 )
-from p2r_ros.streaming.stream import Job, LayoutStream, RejectedFrameError
+from p2r_ros.streaming.stream import Job, LayoutStream
+
+try:  # a real ROS install has tf2; the PyPI wheels do not
+    import tf2_ros
+except ImportError:
+    tf2_ros = None
 
 OUTPUT_QOS = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)
 
@@ -98,9 +93,6 @@ class P2RNode(Node):
             predictor = Predictor.load(values['model_path'] or None, device=values['device'])
         self.stream = LayoutStream(predictor, self.source, make_window(values), make_settings(values))
         predictor.warm_up()  # the first window then costs what every later one costs
-        self.style = make_style(values)
-        self.output_frame = values['output_frame']
-        self._published: tuple[str, int] | None = None  # frame and stamp of the layouts on display
         self.k4a = K4ABodySelector(values['sensor_to_world'], values['body_id'], values['world_frame'])
         self.tf_buffer = None
         if values['transform_source'] == 'tf':
@@ -114,9 +106,8 @@ class P2RNode(Node):
         self._lock = threading.Lock()
         self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix='p2r_inference')
         self._running: Future | None = None
-        self.ml_slots, self.sample_slots = MarkerSlots(), MarkerSlots()
         self.stats = {'inferences': 0, 'inference_errors': 0, 'skipped_busy': 0, 'clock_jumps': 0,
-                      'qos_incompatible': 0, 'input_lost': 0, 'published_layouts': 0, 'stale_clears': 0}
+                      'qos_incompatible': 0, 'input_lost': 0}
         self.last_latency_s: float | None = None
         # The worker thread's CPU time for the same run: far below the latency means it waited
         # (for the GIL, for a core); close to it, with the latency high, means a slow or busy CPU.
@@ -131,6 +122,10 @@ class P2RNode(Node):
         self.samples_pub = self.create_publisher(MarkerArray, SAMPLES_TOPIC, OUTPUT_QOS,
                                                  event_callbacks=output_events)
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
+        publishers = {LAYOUT_TOPIC: self.layout_pub, SAMPLES_TOPIC: self.samples_pub}
+        # Serialised by the output, so that publishing is one copy into DDS (p2r_ros.messages.cdr).
+        self.output = LayoutOutput(lambda topic, data: publishers[topic].publish(data), make_style(values),
+                                   values['output_frame'])
         input_qos = QoSProfile(depth=values['input_depth'],
                                reliability=qos_profile_sensor_data.reliability
                                if values['input_reliability'] == 'best_effort'
@@ -248,24 +243,13 @@ class P2RNode(Node):
         with self._lock:
             job = self.stream.take_job(self.samples_pub.get_subscription_count() > 0, now_ns)
             stale = self.stream.input_is_stale(now_ns)
-        if stale:
-            self._clear_published()
+        if stale and self.output.clear_stale():
+            self.get_logger().info(f'no poses for {self.stream.settings.stale_timeout_s:g} s: deleted the '
+                                   f'published layouts')
         if job is not None:
-            self._running = self._worker.submit(self._infer, job, self.output_frame, self.style)
+            self._running = self._worker.submit(self._infer, job)
 
-    def _clear_published(self) -> None:
-        """Delete the layouts on display, once: nothing supports them any more."""
-        if self._published is None:
-            return
-        frame, stamp = self._published
-        self.layout_pub.publish(serialize_markers(self.ml_slots.clear(), frame, stamp))
-        self.samples_pub.publish(serialize_markers(self.sample_slots.clear(), frame, stamp))
-        self._published = None
-        self.stats['stale_clears'] += 1
-        self.get_logger().info(f'no poses for {self.stream.settings.stale_timeout_s:g} s: deleted the '
-                               f'published layouts')
-
-    def _infer(self, job: Job, output_frame: str, style: MarkerStyle) -> None:
+    def _infer(self, job: Job) -> None:
         began, cpu_began = time.monotonic(), time.thread_time()
         try:
             prediction = self.stream.run(job)
@@ -277,16 +261,7 @@ class P2RNode(Node):
         self.last_cpu_s = time.thread_time() - cpu_began
         self.stats['inferences'] += 1
         self.last_prediction = prediction
-        frame = output_frame or job.window.frame_id
-        stamp = int(job.window.timestamps_ns[-1])
-        # Serialised here, so that publishing is one copy into DDS (p2r_ros.messages.cdr).
-        self.layout_pub.publish(serialize_markers(self.ml_slots.update(layout_markers(prediction.ml, style)),
-                                                  frame, stamp))
-        if job.with_samples:
-            self.samples_pub.publish(serialize_markers(
-                self.sample_slots.update(sample_markers(prediction.samples, style)), frame, stamp))
-        self.stats['published_layouts'] += 1
-        self._published = (frame, stamp)
+        self.output.publish(prediction, job.window, job.with_samples)
 
     # ---- parameters --------------------------------------------------------------------------------
     def _on_set_parameters(self, params: Sequence[Parameter]) -> SetParametersResult:
@@ -302,7 +277,7 @@ class P2RNode(Node):
                 with self._lock:
                     self.stream.update(**settings)
             if style:
-                self.style = MarkerStyle(**{**vars(self.style), **style})
+                self.output.style = MarkerStyle(**{**vars(self.output.style), **style})
             if {'body_id', 'sensor_to_world', 'world_frame'} & changes.keys():
                 self.k4a = K4ABodySelector(changes.get('sensor_to_world', self.k4a.sensor_to_world),
                                            changes.get('body_id', self.k4a.body_id),
@@ -310,7 +285,7 @@ class P2RNode(Node):
         except ValueError as error:
             return SetParametersResult(successful=False, reason=str(error))
         if 'output_frame' in changes:
-            self.output_frame = changes['output_frame']
+            self.output.output_frame = changes['output_frame']
         if 'inference_rate_hz' in changes:
             self.timer.cancel()
             self.destroy_timer(self.timer)
@@ -323,6 +298,7 @@ class P2RNode(Node):
         with self._lock:
             out = self.stream.counters()
         out.update(self.stats)
+        out.update(published_layouts=self.output.published, stale_clears=self.output.stale_clears)
         return out
 
     def _publish_diagnostics(self) -> None:

@@ -19,7 +19,8 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
 from rosgraph_msgs.msg import Clock
 
-from p2r_ros.bags.bag import BagError, bag_topics, message_class, read_messages
+from p2r_ros.bags.bag import bag_topics, message_class, read_messages
+from p2r_ros.bags.errors import BagError
 from p2r_ros.ros.process import ros_process
 
 CLOCK_TOPIC = '/clock'

@@ -5,13 +5,14 @@ inference runs, and the node's parameters; the live node and offline bag process
 from p2r_ros.core.lazy import lazy_attributes
 
 _MODULES = {
+    'ParameterError': 'errors',
+    'RejectedFrameError': 'errors',
     'PARAMS': 'params',
     'defaults': 'params',
     'load_params_file': 'params',
     'Job': 'stream',
     'LayoutStream': 'stream',
     'PoseSource': 'stream',
-    'RejectedFrameError': 'stream',
     'StreamSettings': 'stream',
     'PoseWindow': 'window',
 }

@@ -17,15 +17,8 @@ from p2r_ros.core.layout import Prediction
 from p2r_ros.core.skeleton import JointLayout, get_layout, layout_from_names, to_canonical, to_ros_frame
 from p2r_ros.core.trajectory import MAX_ABS_COORDINATE_M, Trajectory
 from p2r_ros.inference.predictor import Predictor
+from p2r_ros.streaming.errors import RejectedFrameError
 from p2r_ros.streaming.window import Admission, PoseWindow, PushResult
-
-
-class RejectedFrameError(ValueError):
-    """A source frame that cannot enter the window; `reason` is a short counter key."""
-
-    def __init__(self, reason: str, message: str) -> None:
-        super().__init__(message)
-        self.reason = reason
 
 
 class PoseSource:

@@ -13,7 +13,6 @@ from visualization_msgs.msg import Marker
 
 from p2r_ros.bags.bag import (
     STORAGES,
-    BagError,
     BagMessage,
     BagWriter,
     bag_topics,
@@ -21,6 +20,7 @@ from p2r_ros.bags.bag import (
     read_messages,
     require_topic,
 )
+from p2r_ros.bags.errors import BagError
 from p2r_ros.bags.recording import resample_to_rate, write_recording
 from p2r_ros.cli import main
 from p2r_ros.core.trajectory import Trajectory

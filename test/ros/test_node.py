@@ -12,6 +12,7 @@ import pytest
 from conftest import spin_until
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseArray
+from k4a_driver import body_at, driver_message
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
@@ -221,7 +222,7 @@ def test_parameters_are_validated_and_applied_live(ros_context, executor, shippe
     assert _set(executor, client, 'inference_rate_hz', 4.0, ParameterType.PARAMETER_DOUBLE).successful
     assert node.timer.timer_period_ns == 250_000_000
     assert _set(executor, client, 'box_alpha', 0.9, ParameterType.PARAMETER_DOUBLE).successful
-    assert node.style.box_alpha == 0.9
+    assert node.output.style.box_alpha == 0.9
     result = _set(executor, client, 'model_path', '/tmp/other', ParameterType.PARAMETER_STRING)
     assert not result.successful and 'read-only' in result.reason
     result = _set(executor, client, 'input_reliability', 'reliable', ParameterType.PARAMETER_STRING)
@@ -335,8 +336,6 @@ def test_console_script_explains_bad_parameters():
 
 def test_azure_kinect_input_follows_one_body_into_the_world_frame(ros_context, executor,
                                                                  shipped_predictor):
-    from test_k4a import body_at, driver_message
-
     node = make_node(ros_context, executor, shipped_predictor, input_type='k4a_marker_array',
                      input_reliability='reliable', world_frame='map',
                      sensor_to_world=[1.0, 2.0, 0.0, 0.0, 0.0, 0.0, 1.0])

@@ -1,0 +1,70 @@
+"""The layouts on display: what goes out on p2r/layout and p2r/layout_samples, and when it is deleted.
+
+The live node and offline bag processing show the same markers in the same order, so one object
+decides them: each prediction replaces the previous one slot by slot (MarkerSlots DELETEs exactly
+the boxes that vanished), and a stale input deletes what is shown, once. Where the bytes go is the
+caller's: the node hands over its publishers, offline processing its bag writer.
+"""
+
+from collections.abc import Callable
+
+from p2r_ros.core.layout import Prediction
+from p2r_ros.core.trajectory import Trajectory
+from p2r_ros.messages.markers import (
+    MarkerSlots,
+    MarkerStyle,
+    layout_markers,
+    sample_markers,
+    serialize_markers,
+)
+from p2r_ros.messages.topics import LAYOUT_TOPIC, SAMPLES_TOPIC
+
+# Receives one serialised visualization_msgs/MarkerArray and the (relative) topic it belongs on.
+MarkerSink = Callable[[str, bytes], None]
+
+
+class LayoutOutput:
+    """Turns predictions into marker updates on the two layout topics and remembers what is shown.
+
+    `output_frame` ('' = the window's own frame) and `style` may be replaced at any time; the next
+    update uses them.
+    """
+
+    def __init__(self, send: MarkerSink, style: MarkerStyle, output_frame: str = '') -> None:
+        self.send = send
+        self.style = style
+        self.output_frame = output_frame
+        self._ml_slots, self._sample_slots = MarkerSlots(), MarkerSlots()
+        self._shown: tuple[str, int] | None = None  # frame and stamp of the layouts on display
+        self.published = 0      # layouts sent
+        self.stale_clears = 0   # times the display was deleted because the input went silent
+
+    @property
+    def showing(self) -> bool:
+        """Whether some layout is on display."""
+        return self._shown is not None
+
+    def publish(self, prediction: Prediction, window: Trajectory, with_samples: bool) -> None:
+        """Show a window's prediction, in the window's frame (or output_frame) and at the stamp of
+        its newest pose, so that consumers line the boxes up with the poses they came from.
+        """
+        frame = self.output_frame or window.frame_id
+        stamp = int(window.timestamps_ns[-1])
+        self.send(LAYOUT_TOPIC, serialize_markers(
+            self._ml_slots.update(layout_markers(prediction.ml, self.style)), frame, stamp))
+        if with_samples:
+            self.send(SAMPLES_TOPIC, serialize_markers(
+                self._sample_slots.update(sample_markers(prediction.samples, self.style)), frame, stamp))
+        self._shown = (frame, stamp)
+        self.published += 1
+
+    def clear_stale(self) -> bool:
+        """Delete the layouts on display, once: nothing supports them any more. False if none were."""
+        if self._shown is None:
+            return False
+        frame, stamp = self._shown
+        self.send(LAYOUT_TOPIC, serialize_markers(self._ml_slots.clear(), frame, stamp))
+        self.send(SAMPLES_TOPIC, serialize_markers(self._sample_slots.clear(), frame, stamp))
+        self._shown = None
+        self.stale_clears += 1
+        return True
