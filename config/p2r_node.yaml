@@ -1,15 +1,17 @@
-# p2r_node parameters (docs/ARCHITECTURE.md §4.4). Load with
+# p2r_node parameters (docs/NODE.md), written by `p2r params`. Load with
 #   p2r_node --ros-args --params-file config/p2r_node.yaml
-# "fixed" parameters are read once at start-up; the others can be changed while the node runs
-# (ros2 param set, or the SetParameters service); values out of range are rejected with a reason.
+# "fixed" parameters are read once at start-up; the others can be changed while the node
+# runs (ros2 param set, or the SetParameters service); values out of range are rejected
+# with a reason.
 p2r_node:
   ros__parameters:
-    # fixed; pose_array (geometry_msgs/PoseArray on skeleton/poses) or k4a_marker_array (Azure Kinect body tracking MarkerArray on body_tracking_data)
+    # fixed; pose_array (geometry_msgs/PoseArray on skeleton/poses) or k4a_marker_array (Azure Kinect body
+    # tracking MarkerArray on body_tracking_data)
     input_type: pose_array
     # fixed; input QoS reliability: best_effort accepts any publisher, reliable only reliable ones
     input_reliability: best_effort
-    # fixed; input QoS history depth: the pose callback only appends, so a deeper queue absorbs
-    # scheduling hiccups without making outputs lag
+    # fixed; input QoS history depth: the pose callback only appends, so a deeper queue absorbs scheduling
+    # hiccups without making outputs lag
     input_depth: 100
     # fixed; source joint order: smpl22, smplx55, unity53, xsens23 or k4abt32
     layout: smpl22
@@ -34,7 +36,8 @@ p2r_node:
     store_rate_hz: 30.0
     # fixed; a longer pause in the input starts a new window
     max_gap_s: 5.0
-    # fixed; stamps further back than this are a time jump that clears the window; nearer ones are dropped as out of order
+    # fixed; stamps further back than this are a time jump that clears the window; nearer ones are dropped
+    # as out of order
     jump_back_s: 2.0
     # inference ticks per second
     inference_rate_hz: 1.0

@@ -223,6 +223,18 @@ def _demo(args: argparse.Namespace) -> None:
         print()
 
 
+def _params(args: argparse.Namespace) -> None:
+    from p2r_ros.core.files import atomic_output
+    from p2r_ros.streaming.params import params_file_text
+
+    if args.out is None:
+        print(params_file_text(), end='')
+        return
+    with atomic_output(args.out) as tmp:
+        tmp.write_text(params_file_text())
+    print(f'p2r_node parameters at their defaults written to {args.out}')
+
+
 def _add_pose_file_arguments(parser: argparse.ArgumentParser) -> None:
     """How a .npy / .npz pose file is read (inputs.load_trajectory)."""
     parser.add_argument('--layout', default='smpl22', help='skeleton layout of a pose file (default smpl22)')
@@ -358,6 +370,14 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument('--out', default='out/demo', help='output directory (default out/demo)')
     demo.add_argument('--bag', help='another recording with ground truth instead of the bedroom')
     demo.set_defaults(run=_demo)
+
+    params = commands.add_parser(
+        'params', help="write p2r_node's parameter file, every parameter at its default",
+        description='Print (or write to --out) a ROS parameter file for p2r_node with every parameter at'
+                    ' its default and what it is for: config/p2r_node.yaml is this output, and it is the'
+                    ' place to start an own configuration from.')
+    params.add_argument('--out', help='write the file here instead of printing it')
+    params.set_defaults(run=_params)
     return parser
 
 

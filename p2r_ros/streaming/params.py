@@ -2,10 +2,14 @@
 
 Each parameter says whether it may change while the node runs (`live`) and its range; the functions
 below turn a complete set of values into the pipeline objects, so the live node and `p2r predict BAG`
-configure themselves from the same names, defaults and checks (config/p2r_node.yaml holds the same
-defaults, documented, and a test keeps the two equal).
+configure themselves from the same names, defaults and checks. A parameter that configures a
+component (the window, the stream settings, the marker style) takes its default from that
+component, and config/p2r_node.yaml is written from this table (`p2r params`), so every default
+is written once.
 """
 
+import inspect
+import textwrap
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -13,10 +17,17 @@ from pathlib import Path
 import yaml
 
 from p2r_ros.messages.markers import MarkerStyle
+from p2r_ros.streaming.errors import ParameterError
 from p2r_ros.streaming.stream import PoseSource, StreamSettings
 from p2r_ros.streaming.window import PoseWindow
 
 NODE_NAME = 'p2r_node'
+
+
+def _default(component: type, argument: str) -> object:
+    """The default a component's constructor gives an argument: the one place it is written."""
+    return inspect.signature(component).parameters[argument].default
+
 
 
 @dataclass(frozen=True)
@@ -58,20 +69,28 @@ PARAMS: tuple[Param, ...] = (
     Param('max_frames', 20000, 'most frames held, whatever their span', live=False, low=2, high=1_000_000),
     Param('store_rate_hz', 30.0, 'frames stored per second at most (faster sources are thinned)',
           live=False, low=1.0, high=1000.0),
-    Param('max_gap_s', 5.0, 'a longer pause in the input starts a new window', live=False,
+    Param('max_gap_s', _default(PoseWindow, 'max_gap_s'),
+          'a longer pause in the input starts a new window', live=False,
           low=0.1, high=3600.0),
-    Param('jump_back_s', 2.0, 'stamps further back than this are a time jump that clears the window; '
+    Param('jump_back_s', _default(PoseWindow, 'jump_back_s'),
+          'stamps further back than this are a time jump that clears the window; '
           'nearer ones are dropped as out of order', live=False, low=0.0, high=3600.0),
     # Inference.
     Param('inference_rate_hz', 1.0, 'inference ticks per second', low=0.01, high=100.0),
-    Param('min_new_frames', 5, 'stored frames since the last inference before the next', low=1,
+    Param('min_new_frames', _default(StreamSettings, 'min_new_frames'),
+          'stored frames since the last inference before the next', low=1,
           high=1_000_000),
-    Param('min_window_s', 10.0, 'window span needed before the first inference', low=0.0, high=3600.0),
-    Param('num_samples', 10, 'sampled layouts per inference, built only while p2r/layout_samples has '
+    Param('min_window_s', _default(StreamSettings, 'min_window_s'),
+          'window span needed before the first inference', low=0.0, high=3600.0),
+    Param('num_samples', _default(StreamSettings, 'num_samples'),
+          'sampled layouts per inference, built only while p2r/layout_samples has '
           'subscribers', low=0, high=100),
-    Param('sample_seed', 0, 'seed of the sampled layouts', low=0, high=2**31 - 1),
-    Param('score_threshold', 0.5, 'objectness a box needs to be published', low=0.0, high=1.0),
-    Param('stale_timeout_s', 10.0, 'when no pose has arrived for this long, the published layouts are '
+    Param('sample_seed', _default(StreamSettings, 'sample_seed'),
+          'seed of the sampled layouts', low=0, high=2**31 - 1),
+    Param('score_threshold', _default(StreamSettings, 'score_threshold'),
+          'objectness a box needs to be published', low=0.0, high=1.0),
+    Param('stale_timeout_s', _default(StreamSettings, 'stale_timeout_s'),
+          'when no pose has arrived for this long, the published layouts are '
           'deleted (0 = keep them)', low=0.0, high=3600.0),
     Param('model_path', '', 'checkpoint NAME(.json|.safetensors); empty = the shipped weights',
           live=False),
@@ -79,11 +98,14 @@ PARAMS: tuple[Param, ...] = (
     Param('threads', 1, 'torch CPU threads for inference', live=False, low=1, high=256),
     # Output.
     Param('output_frame', '', 'frame_id of the markers; empty = the input frame'),
-    Param('box_alpha', 0.4, 'opacity of maximum-likelihood boxes', low=0.0, high=1.0),
-    Param('sample_alpha', 0.2, 'opacity of sampled-layout wireframes', low=0.0, high=1.0),
-    Param('line_width', 0.02, 'wireframe line width, m', low=0.001, high=1.0),
-    Param('text_height', 0.15, 'label text height, m', low=0.01, high=2.0),
-    Param('marker_lifetime_s', 0.0, 'marker lifetime; 0 = until replaced or deleted', low=0.0,
+    Param('box_alpha', _default(MarkerStyle, 'box_alpha'),
+          'opacity of maximum-likelihood boxes', low=0.0, high=1.0),
+    Param('sample_alpha', _default(MarkerStyle, 'sample_alpha'),
+          'opacity of sampled-layout wireframes', low=0.0, high=1.0),
+    Param('line_width', _default(MarkerStyle, 'line_width'), 'wireframe line width, m', low=0.001, high=1.0),
+    Param('text_height', _default(MarkerStyle, 'text_height'), 'label text height, m', low=0.01, high=2.0),
+    Param('marker_lifetime_s', _default(MarkerStyle, 'lifetime_s'),
+          'marker lifetime; 0 = until replaced or deleted', low=0.0,
           high=3600.0),
     Param('diagnostics_period_s', 1.0, 'seconds between /diagnostics messages', live=False,
           low=0.1, high=3600.0),
@@ -111,24 +133,47 @@ def defaults() -> dict[str, object]:
     return {p.name: p.default for p in PARAMS}
 
 
+def _yaml_value(value: object) -> str:
+    if isinstance(value, list):
+        return '[' + ', '.join(_yaml_value(v) for v in value) + ']'
+    if isinstance(value, str):
+        return value or "''"
+    return repr(value)
+
+
+def params_file_text() -> str:
+    """config/p2r_node.yaml: every parameter at its default, with what it is for above it."""
+    lines = [f'# {NODE_NAME} parameters (docs/NODE.md), written by `p2r params`. Load with',
+             f'#   {NODE_NAME} --ros-args --params-file config/p2r_node.yaml',
+             '# "fixed" parameters are read once at start-up; the others can be changed while the node',
+             '# runs (ros2 param set, or the SetParameters service); values out of range are rejected',
+             '# with a reason.',
+             f'{NODE_NAME}:', '  ros__parameters:']
+    for param in PARAMS:
+        comment = ('' if param.live else 'fixed; ') + param.description
+        lines += textwrap.wrap(comment, 106, initial_indent='    # ', subsequent_indent='    # ')
+        lines.append(f'    {param.name}: {_yaml_value(param.default)}')
+    return '\n'.join(lines) + '\n'
+
+
 def load_params_file(path: str | Path) -> dict[str, object]:
     """Defaults overridden by a ROS parameter file's `p2r_node: ros__parameters:` block."""
     try:
         data = yaml.safe_load(Path(path).read_text())
     except (OSError, yaml.YAMLError) as error:
-        raise ValueError(f'cannot read parameter file {path}: {error}') from None
+        raise ParameterError(f'cannot read parameter file {path}: {error}') from None
     block = (data or {}).get(NODE_NAME, {}).get('ros__parameters') if isinstance(data, dict) else None
     if not isinstance(block, dict):
-        raise ValueError(f'{path} has no "{NODE_NAME}: ros__parameters:" block')
+        raise ParameterError(f'{path} has no "{NODE_NAME}: ros__parameters:" block')
     unknown = sorted(set(block) - set(PARAM_BY_NAME) - {'use_sim_time'})
     if unknown:
-        raise ValueError(f'{path}: unknown p2r_node parameters {unknown}')
+        raise ParameterError(f'{path}: unknown p2r_node parameters {unknown}')
     values = defaults()
     values.update({k: v for k, v in block.items() if k in PARAM_BY_NAME})
     try:
         check_values(values)
     except ValueError as error:
-        raise ValueError(f'{path}: {error}') from None
+        raise ParameterError(f'{path}: {error}') from None
     return values
 
 
@@ -137,7 +182,7 @@ def check_values(values: Mapping[str, object]) -> None:
     for name, value in values.items():
         reason = check_value(name, value)
         if reason:
-            raise ValueError(reason)
+            raise ParameterError(reason)
 
 
 def make_source(values: Mapping[str, object]) -> PoseSource:

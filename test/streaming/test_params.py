@@ -4,6 +4,8 @@ from pathlib import Path
 
 import pytest
 
+from p2r_ros import cli
+from p2r_ros.messages.markers import MarkerStyle
 from p2r_ros.streaming.params import (
     PARAMS,
     defaults,
@@ -11,7 +13,9 @@ from p2r_ros.streaming.params import (
     make_settings,
     make_style,
     make_window,
+    params_file_text,
 )
+from p2r_ros.streaming.stream import StreamSettings
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'p2r_node.yaml'
 
@@ -21,6 +25,19 @@ def test_the_documented_file_holds_every_parameter_at_its_default():
     text = CONFIG.read_text()
     for param in PARAMS:  # every parameter is documented in the file, above its line
         assert f'    {param.name}: ' in text, param.name
+
+
+def test_the_documented_file_is_the_one_p2r_params_writes(tmp_path):
+    assert CONFIG.read_text() == params_file_text()
+    assert cli.main(['params', '--out', str(tmp_path / 'mine.yaml')]) == 0
+    assert load_params_file(tmp_path / 'mine.yaml') == defaults()
+
+
+def test_component_defaults_are_the_parameter_defaults():
+    values = defaults()
+    assert make_settings(values) == StreamSettings()
+    assert make_style(values) == MarkerStyle()
+    assert (values['max_gap_s'], values['jump_back_s']) == (5.0, 2.0)  # as docs/NODE.md states them
 
 
 def test_values_build_the_pipeline_objects():
