@@ -1,0 +1,64 @@
+"""What a layout puts under each stop of a trajectory.
+
+A trajectory without ground truth, such as the Pose2Room paper's demo, can still be read stop by
+stop: where the person stops they use something, and a low pelvis there (sitting, crouching)
+calls for a seat-class box under it. A stop is the pelvis moving slower than a speed for at least
+a minimum time; each stop's mean pelvis position is compared with every box's footprint.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from p2r_ros.core.geometry import distance_to_boxes
+from p2r_ros.core.layout import Box, Layout
+from p2r_ros.core.skeleton import ROOT
+from p2r_ros.core.trajectory import Trajectory
+
+
+def stops(pelvis: np.ndarray, fps: float, speed: float, min_stop: float) -> list[tuple[int, int]]:
+    """(first, end) frame ranges of pelvis (T, 3) at `fps` in which its horizontal speed, frame
+    to frame, stays under `speed` m/s for at least `min_stop` s.
+    """
+    slow = np.r_[np.linalg.norm(np.diff(pelvis[:, :2], axis=0), axis=1) * fps < speed, False]
+    edges = np.flatnonzero(np.diff(np.r_[0, slow.astype(int), 0]))
+    return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2], strict=True) if b - a >= min_stop * fps]
+
+
+def footprint_distances(point: np.ndarray, boxes: np.ndarray) -> np.ndarray:
+    """(N,) horizontal distance from an xy point to each box's (N, 7) footprint, 0 inside it."""
+    flat = boxes.astype(np.float64).copy()
+    flat[:, 2] = 0.0
+    return distance_to_boxes(np.array([[point[0], point[1], 0.0]]), flat)[0]
+
+
+@dataclass(frozen=True)
+class StopReading:
+    """One stop and the box of the layout whose footprint is nearest its mean pelvis position."""
+
+    start_s: float
+    end_s: float
+    pelvis_mean: np.ndarray  # (3,) m
+    pelvis_min_z: float
+    box: Box
+    to_footprint: float  # m, 0 when the pelvis is over the box
+    to_centre: float  # m, horizontal
+
+
+def read_stops(trajectory: Trajectory, layout: Layout, speed: float = 0.15,
+               min_stop: float = 1.0) -> list[StopReading]:
+    """The stops of a trajectory (its median frame rate) with the nearest box of a non-empty layout."""
+    if not len(layout):
+        raise ValueError('the layout has no boxes to read the stops against')
+    pelvis = trajectory.joints[:, ROOT].astype(np.float64)
+    fps = 1e9 / float(np.median(np.diff(trajectory.timestamps_ns)))
+    boxes = layout.arrays()[0]
+    readings = []
+    for first, end in stops(pelvis, fps, speed, min_stop):
+        mean = pelvis[first:end].mean(axis=0)
+        distances = footprint_distances(mean, boxes)
+        k = int(np.argmin(distances))
+        readings.append(StopReading(first / fps, end / fps, mean, float(pelvis[first:end, 2].min()),
+                                    layout.boxes[k], float(distances[k]),
+                                    float(np.linalg.norm(boxes[k, :2] - mean[:2]))))
+    return readings

@@ -1,0 +1,67 @@
+import numpy as np
+import pytest
+
+from p2r_ros.core.classes import CLASS_INDEX
+from p2r_ros.core.layout import Layout
+from p2r_ros.core.trajectory import Trajectory
+from p2r_ros.inference.inputs import load_trajectory
+from p2r_ros.training.stops import footprint_distances, read_stops, stops
+
+FPS = 5.0
+
+
+def walk(*legs: tuple[float, float]) -> np.ndarray:
+    """(T, 3) pelvis positions at FPS: per leg, (speed along x in m/s, seconds)."""
+    steps = np.concatenate([np.full(int(round(seconds * FPS)), speed / FPS) for speed, seconds in legs])
+    x = np.r_[0.0, np.cumsum(steps)]
+    return np.column_stack([x, np.zeros_like(x), np.full_like(x, 0.9)])
+
+
+def test_stops_are_the_slow_stretches_that_last_long_enough():
+    pelvis = walk((1.0, 2.0), (0.0, 2.0), (1.0, 1.0), (0.05, 0.6), (1.0, 1.0), (0.0, 1.0))
+    # Frame to frame: 0-10 walk, 10-20 stand, 20-25 walk, 25-28 creep at 0.05 m/s (0.6 s: too short
+    # for a 1 s stop), 28-33 walk, 33-38 stand.
+    assert stops(pelvis, FPS, speed=0.15, min_stop=1.0) == [(10, 20), (33, 38)]
+    assert stops(pelvis, FPS, speed=0.15, min_stop=0.5) == [(10, 20), (25, 28), (33, 38)]
+    assert stops(pelvis, FPS, speed=0.01, min_stop=0.5) == [(10, 20), (33, 38)]
+
+
+def test_footprint_distances_ignore_height_and_follow_the_yaw():
+    boxes = np.array([[0.0, 0.0, 2.0, 2.0, 1.0, 0.5, 0.0],  # 2 m along x, high up
+                      [0.0, 0.0, 0.3, 2.0, 1.0, 0.5, np.pi / 2]])  # the same turned to lie along y
+    np.testing.assert_allclose(footprint_distances(np.array([2.0, 0.0, 0.9]), boxes), [1.0, 1.5])
+    np.testing.assert_allclose(footprint_distances(np.array([0.0, 1.5]), boxes), [1.0, 0.5])
+    np.testing.assert_allclose(footprint_distances(np.array([0.9, 0.0]), boxes), [0.0, 0.4])
+
+
+def test_read_stops_names_the_box_under_each_stop():
+    pelvis = walk((1.0, 2.0), (0.0, 2.0), (1.0, 2.0), (0.0, 1.2))
+    pelvis[10:21, 2] = np.linspace(0.9, 0.5, 11)  # sitting down at x = 2
+    joints = np.repeat(pelvis[:, None], 22, axis=1)
+    trajectory = Trajectory.from_array(joints, fps=FPS)
+    layout = Layout.from_arrays(np.array([[2.2, 0.2, 0.45, 0.6, 0.6, 0.9, 0.0],
+                                          [4.5, 0.0, 0.3, 2.0, 1.6, 0.6, 0.0]]),
+                                [CLASS_INDEX['chair'], CLASS_INDEX['bed']], [0.8, 0.6])
+    first, second = read_stops(trajectory, layout)
+    assert (first.start_s, first.end_s) == (2.0, 4.0)
+    assert first.box.label == 'chair' and first.to_footprint == 0.0
+    np.testing.assert_allclose(first.pelvis_mean, [2.0, 0.0, np.mean(np.linspace(0.9, 0.5, 11)[:10])],
+                               atol=1e-6)
+    assert first.pelvis_min_z == pytest.approx(0.54, abs=1e-6)  # frame 20, the stop's end, is not in it
+    assert first.to_centre == pytest.approx(np.hypot(0.2, 0.2))
+    # Standing at x = 4, 0.5 m short of the bed's centre and inside its footprint.
+    assert (second.start_s, second.end_s, second.box.label) == (6.0, 7.2, 'bed')
+    assert (second.to_footprint, second.to_centre) == (0.0, pytest.approx(0.5))
+    with pytest.raises(ValueError, match='no boxes'):
+        read_stops(trajectory, Layout())
+
+
+def test_the_demo_trajectory_gives_the_stops_of_its_table(demo_joints_path):
+    # The bundled Pose2Room trajectory walks between 9 places and stops at each, some more than
+    # once; the 0.15 m/s rule finds 17 stops of at least 1 s in its 68 s, the lowest a sitting pelvis.
+    trajectory = load_trajectory(demo_joints_path, 'unity53', 'unity', 5.0)
+    layout = Layout.from_arrays(np.array([[0.0, 0.0, 0.5, 1.0, 1.0, 1.0, 0.0]]), [CLASS_INDEX['bed']], [0.9])
+    readings = read_stops(trajectory, layout)
+    assert len(readings) == 17
+    assert readings[0].start_s == pytest.approx(3.2) and readings[-1].end_s == pytest.approx(68.0)
+    assert min(r.pelvis_min_z for r in readings) == pytest.approx(0.69, abs=0.01)
