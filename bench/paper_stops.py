@@ -1,63 +1,62 @@
-r"""Where the person of a trajectory stops, how low the pelvis goes, and which predicted box is nearest.
+r"""What the model puts under each stop of the Pose2Room demo trajectory.
 
-docs/RESULTS.md reads the shipped model's layout of the paper's demo trajectory stop by stop: does
-a low stop (sitting or crouching) get a seat-class box under the pelvis? This prints the table
-that reading comes from. A stop is the pelvis moving slower than --speed for at least --min-stop
-seconds; each stop's mean pelvis position is compared with every box's footprint.
+The paper's demo trajectory (bundled in examples/, no ground truth) is read stop by stop in
+docs/RESULTS.md: does a low stop (sitting or crouching) get a seat-class box under the pelvis?
+This prints the table that reading comes from (`p2r_ros.training.stops`): each stop (the pelvis
+slower than --speed for at least --min-stop seconds), its mean and lowest pelvis, and the box of
+the maximum-likelihood layout whose footprint is nearest. The layout is the model's prediction of
+the whole trajectory, as `p2r predict` makes it, or the ML layout of a given `p2r predict` JSON.
 
-    .venv/bin/p2r predict ../shared/data/pose2room_demo_input_joints.npy --layout unity53 \
-        --convention unity --fps 5 --out docs/paper_demo_prediction.json
-    .venv/bin/python bench/paper_stops.py ../shared/data/pose2room_demo_input_joints.npy \
-        docs/paper_demo_prediction.json --layout unity53 --convention unity --fps 5
+    .venv/bin/python bench/paper_stops.py [--checkpoint CKPT]
+    .venv/bin/python bench/paper_stops.py JOINTS.npy [PREDICTION.json] --layout smpl22 --convention ros \
+        --fps 30
 """
 
 import argparse
 import json
 from pathlib import Path
 
-import numpy as np
-from shapely.geometry import Point, Polygon
-
-from p2r_ros.core.geometry import box_corners
-from p2r_ros.core.skeleton import ROOT
+from p2r_ros.core.layout import Prediction
+from p2r_ros.core.resources import share_path
 from p2r_ros.inference.inputs import load_trajectory
+from p2r_ros.inference.predictor import Predictor
+from p2r_ros.training.stops import read_stops
 
-
-def stops(pelvis: np.ndarray, fps: float, speed: float, min_stop: float) -> list[tuple[int, int]]:
-    """(first, end) frame ranges in which the horizontal pelvis speed stays under `speed`."""
-    slow = np.r_[np.linalg.norm(np.diff(pelvis[:, :2], axis=0), axis=1) * fps < speed, False]
-    edges = np.flatnonzero(np.diff(np.r_[0, slow.astype(int), 0]))
-    return [(a, b) for a, b in zip(edges[::2], edges[1::2], strict=True) if b - a >= min_stop * fps]
+DEMO = 'pose2room_demo_input_joints.npy'
 
 
 def main() -> None:
+    """Print one table row per stop."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('joints', help='the .npy or .npz the prediction was made from')
-    parser.add_argument('prediction', help="p2r predict's JSON")
-    parser.add_argument('--layout', default='smpl22')
-    parser.add_argument('--convention', default='ros')
-    parser.add_argument('--fps', type=float, help='frame rate of a .npy input')
+    parser.add_argument('joints', nargs='?', default=str(share_path('examples', DEMO)),
+                        help='a .npy or .npz pose file (default: the bundled Pose2Room demo trajectory)')
+    parser.add_argument('prediction', nargs='?',
+                        help="p2r predict's JSON of that file (default: predict it here with --checkpoint)")
+    parser.add_argument('--checkpoint', default=None, help='default: the shipped weights')
+    # The defaults read the demo file as it is stored.
+    parser.add_argument('--layout', default='unity53', help='joint layout of the pose file (default unity53)')
+    parser.add_argument('--convention', default='unity', choices=('ros', 'unity'),
+                        help='axes of the pose file (default unity)')
+    parser.add_argument('--fps', type=float, default=5.0, help='frame rate of a .npy input (default 5)')
     parser.add_argument('--speed', type=float, default=0.15, help='m/s (default 0.15)')
     parser.add_argument('--min-stop', type=float, default=1.0, help='s (default 1)')
     args = parser.parse_args()
-
-    trajectory = load_trajectory(args.joints, args.layout, args.convention, args.fps)  # as p2r predict
-    pelvis = trajectory.joints[:, ROOT]
-    fps = 1e9 / np.median(np.diff(trajectory.timestamps_ns))
-    layout = json.loads(Path(args.prediction).read_text())['ml']
-    boxes = np.array([[*b['center'], *b['size'], b['yaw']] for b in layout])
-    footprints = [Polygon(corners[:4, :2]) for corners in box_corners(boxes)]
+    try:
+        trajectory = load_trajectory(args.joints, args.layout, args.convention, args.fps)  # as p2r predict
+        if args.prediction:
+            layout = Prediction.from_dict(json.loads(Path(args.prediction).read_text())).ml
+        else:
+            layout = Predictor.load(args.checkpoint).predict(trajectory)
+        readings = read_stops(trajectory, layout, args.speed, args.min_stop)
+    except (ValueError, OSError) as error:
+        parser.error(str(error))
     print('| stop (s) | mean pelvis (x, y) | pelvis z mean / min (m) | nearest box | to its footprint (m) '
           '| to its centre (m) |')
     print('|---|---|---|---|---|---|')
-    for first, end in stops(pelvis, fps, args.speed, args.min_stop):
-        mean = pelvis[first:end].mean(axis=0)
-        distances = [Point(mean[:2]).distance(footprint) for footprint in footprints]
-        k = int(np.argmin(distances))
-        print(f'| {first / fps:.1f}-{end / fps:.1f} | ({mean[0]:.2f}, {mean[1]:.2f}) '
-              f'| {mean[2]:.2f} / {pelvis[first:end, 2].min():.2f} '
-              f'| {layout[k]["label"]} {layout[k]["score"]:.2f} | {distances[k]:.2f} '
-              f'| {np.linalg.norm(boxes[k, :2] - mean[:2]):.2f} |')
+    for r in readings:
+        print(f'| {r.start_s:.1f}-{r.end_s:.1f} | ({r.pelvis_mean[0]:.2f}, {r.pelvis_mean[1]:.2f}) '
+              f'| {r.pelvis_mean[2]:.2f} / {r.pelvis_min_z:.2f} | {r.box.label} {r.box.score:.2f} '
+              f'| {r.to_footprint:.2f} | {r.to_centre:.2f} |')
 
 
 if __name__ == '__main__':

@@ -1,50 +1,31 @@
-"""How the shipped model holds up when its input is unlike the generator's: validation mAP with
-one kind of difference at a time, beyond what training varies where it can be.
+"""Validation mAP of the shipped model with one realistic input difference at a time.
 
-Each row builds the validation examples with `make_example` under `AugmentConfig.none()` with one
-field changed (the same code that varies training data), so the ground truth follows every change.
-Training varies body scale within 0.9-1.1, joint noise up to 2 cm and drops up to 4 joints in 30 %
-of sequences; the rows go past that, to the other proportions, noisier trackers and missing joints
-of real recordings. The boxes are decoded as shipped (class fit included).
+Each row scores the maximum-likelihood layouts of the validation sequences made with one setting
+of `validation.INPUT_DIFFERENCES` (another yaw, mirroring, a small or tall body, tracker noise,
+missing joints, a lower rate, timing jitter, a wrong floor), past what training varies; the ground
+truth follows every change. The first row, as generated, is `p2r evaluate`'s mAP of the same part.
 
     OMP_NUM_THREADS=2 .venv/bin/python bench/robustness.py --data data/generated/v1 [--every 2]
 """
 
-from dataclasses import replace
-
-import numpy as np
-from validation_part import load_samples, score_examples, validation_parser
-
-from p2r_ros.training.augment import AugmentConfig, make_example
-
-CLEAN = AugmentConfig.none()
-VARIANTS: tuple[tuple[str, AugmentConfig], ...] = (
-    ('as generated', CLEAN),
-    ('any yaw', replace(CLEAN, rotate=True)),
-    ('mirrored (left-handed)', replace(CLEAN, mirror_p=1.0)),
-    ('body scale 0.85 (a small person)', replace(CLEAN, body_scale=(0.85, 0.85))),
-    ('body scale 1.15 (a tall person)', replace(CLEAN, body_scale=(1.15, 1.15))),
-    ('joint noise 2 cm', replace(CLEAN, noise_m=(0.02, 0.02))),
-    ('joint noise 5 cm', replace(CLEAN, noise_m=(0.05, 0.05))),
-    ('4 joints missing throughout', replace(CLEAN, drop_joint_p=1.0, max_dropped=4)),
-    ('half the frames (2.5 Hz)', replace(CLEAN, rate_range=(0.5, 0.5))),
-    ('timing jitter 0.5 frame', replace(CLEAN, time_jitter=0.5)),
-    ('half given a floor, 5 cm std off', replace(CLEAN, floor_error_m=0.05)),
+from p2r_ros.training.validation import (
+    INPUT_DIFFERENCES,
+    examples_under,
+    map_cells,
+    parse_part,
+    part_parser,
+    score_ml,
 )
 
 
 def main() -> None:
-    """Print mAP@0.25 and mAP@0.5 per variant."""
-    args = validation_parser(__doc__.splitlines()[0]).parse_args()
-    predictor, samples = load_samples(args)
+    """Print mAP@0.25 and mAP@0.5 per input difference."""
+    args, predictor, samples = parse_part(part_parser(__doc__.splitlines()[0]))
     print(f'{len(samples)} sequences of {args.split}')
     print('| input | mAP@0.25 | mAP@0.5 |\n|---|---|---|')
-    for name, config in VARIANTS:
-        # Seeded per sequence, as evaluation_examples: every run draws the same.
-        examples = [make_example(s, predictor.num_frames, config, np.random.default_rng(s.sequence_id))
-                    for s in samples]
-        result = score_examples(predictor, examples)
-        print(f'| {name} | {100 * result[0.25].mean_ap:.1f} | {100 * result[0.5].mean_ap:.1f} |', flush=True)
+    for name, config in INPUT_DIFFERENCES:
+        examples = examples_under(samples, predictor.num_frames, config)
+        print(f'| {name} {map_cells(score_ml(predictor, examples))}', flush=True)
 
 
 if __name__ == '__main__':
