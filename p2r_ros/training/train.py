@@ -13,7 +13,7 @@ import math
 import os
 import time
 from collections import Counter
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
@@ -116,6 +116,24 @@ def _restore_optimizer(optimizer: torch.optim.Optimizer, tensors: dict[str, torc
     optimizer.load_state_dict({'state': state, 'param_groups': saved['param_groups']})
 
 
+@dataclass(frozen=True)
+class _RunSpec:
+    """What a run trains and on what: fixed at its start, written into every checkpoint."""
+
+    preset: str
+    model: P2RNetConfig
+    train: TrainConfig
+    loss: LossConfig
+    decode: DecodeConfig
+    data: Path
+    split_level: str
+    data_info: dict
+
+    def meta(self, extra: dict) -> dict:
+        return checkpoint_meta(self.preset, self.model, self.train, self.loss, self.decode, self.data,
+                               self.split_level, self.data_info, extra)
+
+
 def train(data: str | Path, preset: str, out: str | Path, split_level: str = 's1',
           epochs: int | None = None, resume: bool = False, seed: int = 0,
           max_train: int | None = None, max_val: int | None = None, workers: int = 0,
@@ -128,11 +146,9 @@ def train(data: str | Path, preset: str, out: str | Path, split_level: str = 's1
     data, out = Path(data), Path(out)
     if split_level not in ('s1', 's2'):
         raise ValueError(f'split must be s1 or s2, got {split_level!r}')
-    model_config = P2RNetConfig.from_preset(preset)
     train_config = TrainConfig.from_preset(preset)
     if lr is not None:
         train_config = dataclasses.replace(train_config, lr=lr)
-    loss_config = LossConfig.from_preset(preset)
     decode_config = DecodeConfig.from_preset(preset)
     epochs = epochs or train_config.epochs
     train_samples = list(open_dataset(data, f'{split_level}/train'))[:max_train]
@@ -144,14 +160,16 @@ def train(data: str | Path, preset: str, out: str | Path, split_level: str = 's1
     # What names the training data in every checkpoint, the manifest hash read once, and the
     # typical sizes of its targets per class, which decoding fits boxes to (decode_boxes).
     sizes = target_class_sizes(train_samples, decode_config.size_templates)
-    data_info = {'manifest_sha256': sha256_file(data / MANIFEST), 'train_sequences': len(train_samples),
-                 'val_sequences': len(val_samples), 'init': None if init is None else str(init),
-                 'class_sizes': sizes_to_json(sizes)}
+    spec = _RunSpec(preset, P2RNetConfig.from_preset(preset), train_config, LossConfig.from_preset(preset),
+                    decode_config, data, split_level,
+                    {'manifest_sha256': sha256_file(data / MANIFEST), 'train_sequences': len(train_samples),
+                     'val_sequences': len(val_samples), 'init': None if init is None else str(init),
+                     'class_sizes': sizes_to_json(sizes)})
     rank, world, device = _distributed()
     torch.manual_seed(seed + rank)
     out.mkdir(parents=True, exist_ok=True)
 
-    model = P2RNet(model_config).to(device)
+    model = P2RNet(spec.model).to(device)
     optimizer = torch.optim.AdamW(model.parameters(), lr=train_config.lr,
                                   weight_decay=train_config.weight_decay)
     history: list[dict] = []
@@ -162,38 +180,15 @@ def train(data: str | Path, preset: str, out: str | Path, split_level: str = 's1
         _restore_optimizer(optimizer, tensors, meta['optimizer'])
         start_epoch, best_map, history = meta['epoch'] + 1, meta['best_map'], meta['history']
     elif init is not None:
-        # Continue from earlier weights with a fresh schedule. The sizes that shape no parameter
-        # (num_frames, num_seeds, num_draws, ...) may differ: a fine-tune to a new timeline.
-        tensors, _ = load_checkpoint(init)
-        try:
-            missing, unexpected = model.load_state_dict(model_tensors(tensors), strict=False)
-        except RuntimeError as error:  # a tensor of another shape
-            raise ValueError(f'--init {init} does not fit preset {preset!r}: '
-                             f'{str(error).splitlines()[0]}') from None
-        # Weights from before the scene context (session 9) leave it at its zero start.
-        misfits = sorted(unexpected) + [name for name in missing if not name.startswith('scene.')]
-        if misfits:
-            raise ValueError(f'--init {init} does not fit preset {preset!r}: it lacks or adds '
-                             f'{", ".join(misfits[:4])}{" ..." if len(misfits) > 4 else ""}')
-    # A shorter or longer run than the preset's keeps the shape of its schedule.
-    scale = epochs / train_config.epochs
-    milestones = sorted({round(m * scale) for m in train_config.milestones} - {0}) or [epochs]
-    if resume:
-        # The saved rate may already include the decay at start_epoch, which the scheduler's first
-        # step applies again: start from the rate of the epoch before, in closed form.
-        decays = sum(m <= start_epoch - 1 for m in milestones)
-        for group in optimizer.param_groups:
-            group['lr'] = group['initial_lr'] * train_config.gamma ** decays
-    # A resumed optimiser carries its groups' initial_lr, which last_epoch > -1 needs.
-    scheduler = torch.optim.lr_scheduler.MultiStepLR(optimizer, milestones, train_config.gamma,
-                                                     last_epoch=start_epoch - 1)
+        _load_init(model, init, preset)
+    scheduler = _scheduler(optimizer, train_config, epochs, start_epoch, resume)
     trained = torch.nn.parallel.DistributedDataParallel(model) if world > 1 else model
 
     targets = Counter(label for sample in train_samples for label in sample.target_labels)
-    label_weights = class_weights([targets[name] for name in CLASSES], loss_config.class_balance).to(device)
-    examples = ExampleSet(train_samples, model_config.num_frames, AugmentConfig(), seed)
+    label_weights = class_weights([targets[name] for name in CLASSES], spec.loss.class_balance).to(device)
+    examples = ExampleSet(train_samples, spec.model.num_frames, AugmentConfig(), seed)
     sampler = DistributedSampler(examples, world, rank, seed=seed) if world > 1 else None
-    val_examples = evaluation_examples(val_samples, model_config.num_frames)
+    val_examples = evaluation_examples(val_samples, spec.model.num_frames)
     val_truth = ground_truth(val_examples)
     if rank == 0:
         print(f'P2R-Net {preset}: {count_parameters(model):,} parameters, {len(train_samples)} '
@@ -205,52 +200,96 @@ def train(data: str | Path, preset: str, out: str | Path, split_level: str = 's1
         loader = DataLoader(examples, batch_size=train_config.batch_size, shuffle=sampler is None,
                             sampler=sampler, num_workers=workers, drop_last=True,
                             generator=torch.Generator().manual_seed(seed + epoch))
-        trained.train()
-        sums = {term: 0.0 for term in (*LOSS_TERMS, 'total')}
         began = time.perf_counter()
-        bar = tqdm(loader, desc=f'epoch {epoch + 1}/{epochs}', disable=not progress or rank != 0)
-        for step, batch in enumerate(bar, 1):
-            batch = {k: v.to(device) for k, v in batch.items()}
-            enc, outputs = trained(batch['joints'], batch['mask'])
-            losses = compute_loss(enc, outputs, batch['boxes'], batch['labels'], batch['box_mask'],
-                                  loss_config, batch['interaction'] if loss_config.interaction_votes
-                                  else None, label_weights)
-            optimizer.zero_grad(set_to_none=True)
-            losses['total'].backward()
-            optimizer.step()
-            for term in sums:
-                sums[term] += float(losses[term].detach())
-            bar.set_postfix(loss=f'{sums["total"] / step:.3f}')
+        batches = tqdm(loader, desc=f'epoch {epoch + 1}/{epochs}', disable=not progress or rank != 0)
+        losses = _train_epoch(trained, batches, optimizer, spec.loss, label_weights, device)
         lr = optimizer.param_groups[0]['lr']  # the rate this epoch trained at
         scheduler.step()
         if rank != 0:
             continue
         ml, _, _ = detect(model, val_examples, decode_config, sizes, progress=progress)
         val = score(ml, val_truth)
-        entry = {'epoch': epoch, 'lr': lr,
-                 'seconds': time.perf_counter() - began,
-                 'train_sequences_per_s': len(loader) * train_config.batch_size * world
-                 / (time.perf_counter() - began),
-                 'loss': {k: v / max(len(loader), 1) for k, v in sums.items()},
-                 'val_map@0.25': val['map@0.25'], 'val_map@0.5': val['map@0.5']}
+        seconds = time.perf_counter() - began
+        entry = {'epoch': epoch, 'lr': lr, 'seconds': seconds,
+                 'train_sequences_per_s': len(loader) * train_config.batch_size * world / seconds,
+                 'loss': losses, 'val_map@0.25': val['map@0.25'], 'val_map@0.5': val['map@0.5']}
         history.append(entry)
-        print(f'epoch {epoch + 1}: loss {entry["loss"]["total"]:.3f}, val mAP@0.25 '
+        print(f'epoch {epoch + 1}: loss {losses["total"]:.3f}, val mAP@0.25 '
               f'{val["map@0.25"]:.3f}, mAP@0.5 {val["map@0.5"]:.3f}')
-        base = {'epoch': epoch, 'history': history, 'metrics': {
-            'val_map@0.25': val['map@0.25'], 'val_map@0.5': val['map@0.5'],
-            'val_ap@0.5': val['ap@0.5']}}
-        if val['map@0.5'] > best_map:
-            best_map = val['map@0.5']
-            save_checkpoint(out / 'best', model.state_dict(), checkpoint_meta(
-                preset, model_config, train_config, loss_config, decode_config, data, split_level,
-                data_info, {**base, 'best_map': best_map}))
-        opt_tensors, opt_meta = _optimizer_tensors(optimizer)
-        save_checkpoint(out / 'last', {**model.state_dict(), **opt_tensors}, checkpoint_meta(
-            preset, model_config, train_config, loss_config, decode_config, data, split_level,
-            data_info, {**base, 'best_map': best_map, 'optimizer': opt_meta}))
-        with atomic_output(out / 'history.json') as tmp:
-            tmp.write_text(json.dumps(history, indent=1) + '\n')
-        plot_history(history, out / 'curves.png')
+        best_map = _save_epoch(out, spec, model, optimizer, epoch, history, val, best_map)
     if world > 1:
         dist.destroy_process_group()
     return history[-1] if history else {}
+
+
+def _load_init(model: P2RNet, init: str | Path, preset: str) -> None:
+    """Continue from earlier weights with a fresh schedule. The sizes that shape no parameter
+    (num_frames, num_seeds, num_draws, ...) may differ: a fine-tune to a new timeline.
+    """
+    tensors, _ = load_checkpoint(init)
+    try:
+        missing, unexpected = model.load_state_dict(model_tensors(tensors), strict=False)
+    except RuntimeError as error:  # a tensor of another shape
+        raise ValueError(f'--init {init} does not fit preset {preset!r}: '
+                         f'{str(error).splitlines()[0]}') from None
+    # Weights from before the scene context leave it at its zero start.
+    misfits = sorted(unexpected) + [name for name in missing if not name.startswith('scene.')]
+    if misfits:
+        raise ValueError(f'--init {init} does not fit preset {preset!r}: it lacks or adds '
+                         f'{", ".join(misfits[:4])}{" ..." if len(misfits) > 4 else ""}')
+
+
+def _scheduler(optimizer: torch.optim.Optimizer, config: TrainConfig, epochs: int, start_epoch: int,
+               resume: bool) -> torch.optim.lr_scheduler.MultiStepLR:
+    """The preset's step decays, stretched to a shorter or longer run than the preset's."""
+    scale = epochs / config.epochs
+    milestones = sorted({round(m * scale) for m in config.milestones} - {0}) or [epochs]
+    if resume:
+        # The saved rate may already include the decay at start_epoch, which the scheduler's first
+        # step applies again: start from the rate of the epoch before, in closed form.
+        decays = sum(m <= start_epoch - 1 for m in milestones)
+        for group in optimizer.param_groups:
+            group['lr'] = group['initial_lr'] * config.gamma ** decays
+    # A resumed optimiser carries its groups' initial_lr, which last_epoch > -1 needs.
+    return torch.optim.lr_scheduler.MultiStepLR(optimizer, milestones, config.gamma,
+                                                last_epoch=start_epoch - 1)
+
+
+def _train_epoch(trained: torch.nn.Module, batches: tqdm, optimizer: torch.optim.Optimizer,
+                 loss_config: LossConfig, label_weights: torch.Tensor,
+                 device: torch.device) -> dict[str, float]:
+    """One pass over the batches; the mean of each loss term."""
+    trained.train()
+    sums = {term: 0.0 for term in (*LOSS_TERMS, 'total')}
+    for step, batch in enumerate(batches, 1):
+        batch = {k: v.to(device) for k, v in batch.items()}
+        enc, outputs = trained(batch['joints'], batch['mask'])
+        losses = compute_loss(enc, outputs, batch['boxes'], batch['labels'], batch['box_mask'],
+                              loss_config, batch['interaction'] if loss_config.interaction_votes
+                              else None, label_weights)
+        optimizer.zero_grad(set_to_none=True)
+        losses['total'].backward()
+        optimizer.step()
+        for term in sums:
+            sums[term] += float(losses[term].detach())
+        batches.set_postfix(loss=f'{sums["total"] / step:.3f}')
+    return {k: v / max(len(batches), 1) for k, v in sums.items()}
+
+
+def _save_epoch(out: Path, spec: _RunSpec, model: P2RNet, optimizer: torch.optim.Optimizer,
+                epoch: int, history: list[dict], val: dict, best_map: float) -> float:
+    """`best` when validation mAP@0.5 improved, `last` with the optimiser, the history and its
+    curves; returns the best mAP@0.5 so far.
+    """
+    base = {'epoch': epoch, 'history': history, 'metrics': {
+        'val_map@0.25': val['map@0.25'], 'val_map@0.5': val['map@0.5'], 'val_ap@0.5': val['ap@0.5']}}
+    if val['map@0.5'] > best_map:
+        best_map = val['map@0.5']
+        save_checkpoint(out / 'best', model.state_dict(), spec.meta({**base, 'best_map': best_map}))
+    opt_tensors, opt_meta = _optimizer_tensors(optimizer)
+    save_checkpoint(out / 'last', {**model.state_dict(), **opt_tensors},
+                    spec.meta({**base, 'best_map': best_map, 'optimizer': opt_meta}))
+    with atomic_output(out / 'history.json') as tmp:
+        tmp.write_text(json.dumps(history, indent=1) + '\n')
+    plot_history(history, out / 'curves.png')
+    return best_map
