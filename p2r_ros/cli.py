@@ -363,12 +363,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     demo = commands.add_parser(
         'demo', help='show what p2r_ros does on the bundled recordings',
-        description='Run the bundled recordings (a generated bedroom at 30 Hz with its ground truth,'
+        description='Run the bundled recordings (a generated two-room flat at 30 Hz with its ground truth,'
                     ' and the Pose2Room paper\'s own demo trajectory) through the p2r_node pipeline'
                     ' on bag time, write the markers, layouts and pictures to --out, and table the'
                     ' detected objects against the ground truth.')
     demo.add_argument('--out', default='out/demo', help='output directory (default out/demo)')
-    demo.add_argument('--bag', help='another recording with ground truth instead of the bedroom')
+    demo.add_argument('--bag', help='another recording with ground truth instead of the flat')
     demo.set_defaults(run=_demo)
 
     params = commands.add_parser(
