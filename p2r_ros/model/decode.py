@@ -29,7 +29,8 @@ import torch
 
 from p2r_ros.core.classes import CLASS_INDEX, CLASSES, FLOOR_CLASSES, NUM_CLASSES
 from p2r_ros.core.geometry import boxes_near_points, check_iou_threshold, nms, wrap_angle
-from p2r_ros.model.p2rnet import BoxOutputs, PresetSection
+from p2r_ros.model.config import PresetSection
+from p2r_ros.model.p2rnet import BoxOutputs
 
 MODES: tuple[str, ...] = ('publish', 'evaluate')
 _ON_FLOOR = np.array([name in FLOOR_CLASSES for name in CLASSES])

@@ -15,7 +15,8 @@ import torch
 import torch.nn.functional as F  # noqa: N812 (the usual spelling)
 
 from p2r_ros.core.classes import NUM_CLASSES
-from p2r_ros.model.p2rnet import BoxOutputs, Encoding, PresetSection
+from p2r_ros.model.config import PresetSection
+from p2r_ros.model.p2rnet import BoxOutputs, Encoding
 
 LOSS_TERMS: tuple[str, ...] = ('vote', 'objectness', 'center', 'size', 'heading', 'class')
 # Logged beside the terms, never trained on (detached).

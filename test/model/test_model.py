@@ -24,18 +24,11 @@ from p2r_ros.model import (
     fold_batch_norms,
 )
 from p2r_ros.model.decode import class_sizes, set_on_floor, sizes_from_json, sizes_to_json, with_class_sizes
+from p2r_ros.model.encoder import GraphTemporalBlock, spatial_partitions
 from p2r_ros.model.loss import check_targets, class_weights, point_box_distance, vote_targets
-from p2r_ros.model.p2rnet import (
-    GraphTemporalBlock,
-    MixtureDecoder,
-    _binomial_cdf,
-    _gate_counts,
-    ball_centroids,
-    ball_query,
-    furthest_point_sample,
-    sample_seeds,
-    spatial_partitions,
-)
+from p2r_ros.model.mixture import MixtureDecoder, _binomial_cdf, _gate_counts
+from p2r_ros.model.points import ball_centroids, ball_query, furthest_point_sample
+from p2r_ros.model.voting import sample_seeds
 
 # A standing body facing +x, as offsets from the pelvis (metres); the pelvis stands 0.92 m high.
 _POSE = {
@@ -923,7 +916,7 @@ def test_folded_batch_norms_give_the_same_outputs(small):
         # Module by module on the same inputs: the proposals' furthest point sampling is not
         # continuous (a rounding-level change can swap two near-tied picks), so whole encodings
         # are not compared.
-        pairs = [(model._frame_features(joints, None), folded._frame_features(joints, None))]
+        pairs = [(model.frame_features(joints, None), folded.frame_features(joints, None))]
         for part in ('vote', 'objectness_class'):
             pairs.append((getattr(model, part)(features), getattr(folded, part)(features)))
         for part in ('center', 'size', 'heading'):
