@@ -12,7 +12,7 @@ Departs from the official code (docs/DEPARTURES.md):
   of the sum of P/2 of them (log sizes of -10 and less), and the training draw's initial noise
   has a std of ~sigma / sqrt(P) instead of ~sigma sqrt(P) / 2 (3.5 at P = 50): that noise shook
   the votes off the objects through the centre loss. Overfitting 4 hand-made sequences
-  (test/model/test_model.py, lr 3e-3, two seeds), with pi = 1/2 37 and 88 of the first 150
+  (test/model/test_p2rnet.py, lr 3e-3, two seeds), with pi = 1/2 37 and 88 of the first 150
   steps had no positive proposal and the loss averaged 21-27 over steps 100-125 (from ~300);
   with 1/P every step had positives and the loss averaged 1.0-1.1 (from 11-13);
 - a sampled hypothesis averages num_draws gated draws, a number from the preset, and all the
@@ -119,7 +119,7 @@ def _binomial_cdf(p: torch.Tensor, trials: int, terms: int | None = None) -> tor
     _HEAD_TERMS come from one fixed chain of products whatever `terms` is, and the sum runs in
     order, so the first k values are the same floats for every terms >= k (which _gate_counts
     relies on). In float32 terms below 1e-38 underflow to 0 and the sum rounds: the CDF is within
-    5e-6 of float64's at 100 trials (test_model).
+    5e-6 of float64's at 100 trials (test_mixture).
     """
     terms = trials if terms is None else terms
     head = min(_HEAD_TERMS, trials)

@@ -210,7 +210,7 @@ def fold_batch_norms(model: P2RNet) -> P2RNet:
     In eval mode a BatchNorm is a fixed per-channel scale and shift, so a Linear followed by one
     is a Linear with scaled weights and a bias (GraphTemporalBlock.fold_batch_norms says how its
     own fold). The encoder then runs about 12 % faster on one core with outputs equal to about
-    1e-5 (test_model). The copy is for inference only: its parameters are not a checkpoint of the
+    1e-5 (test_p2rnet). The copy is for inference only: its parameters are not a checkpoint of the
     original's layout.
     """
     folded = copy.deepcopy(model).eval()

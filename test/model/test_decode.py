@@ -1,0 +1,197 @@
+"""Decoding: from network outputs to boxes."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+import torch
+from hand_made import synthetic_batch
+
+from p2r_ros.core.classes import CLASS_INDEX, NUM_CLASSES
+from p2r_ros.model import BoxOutputs, DecodeConfig, decode_boxes
+from p2r_ros.model.decode import class_sizes, set_on_floor, sizes_from_json, sizes_to_json, with_class_sizes
+
+
+def _logit(p):
+    return math.log(p / (1 - p))
+
+
+def _hand_outputs():
+    """Six proposals along a root path on y = 0 from x = 0 to x = 4."""
+    rows = [  # centre, size, (sin, cos), objectness, class
+        ((1.0, 1.2, 0.4), (0.8, 0.6, 0.8), (-0.0, -2.0), 0.9, 'chair'),  # kept
+        ((1.05, 1.2, 0.4), (0.8, 0.6, 0.8), (0.0, 1.0), 0.8, 'sofa'),  # suppressed by NMS
+        ((2.0, 4.0, 0.4), (0.5, 0.5, 0.5), (0.0, 1.0), 0.95, 'bed'),  # no root within 1 m
+        ((3.0, 1.0, 0.4), (12.0, 0.5, 0.5), (0.0, 1.0), 0.95, 'bed'),  # too long
+        ((3.0, 1.0, 0.4), (0.5, 0.005, 0.5), (0.0, 1.0), 0.95, 'bed'),  # too thin
+        ((3.0, -1.2, 0.5), (1.0, 1.0, 1.0), (1.0, 0.0), 0.3, 'desk'),  # low objectness
+    ]
+    class_logits = torch.zeros(1, len(rows), NUM_CLASSES)
+    for i, row in enumerate(rows):
+        class_logits[0, i, CLASS_INDEX[row[4]]] = 3.0
+    out = BoxOutputs(
+        center=torch.tensor([[r[0] for r in rows]]),
+        log_size=torch.tensor([[r[1] for r in rows]]).log(),
+        heading=torch.tensor([[r[2] for r in rows]]),
+        objectness_logits=torch.tensor([[[0.0, _logit(r[3])] for r in rows]]),
+        class_logits=class_logits, labels=class_logits.argmax(-1))
+    x = torch.linspace(0, 4, 50)
+    root = torch.stack([x, torch.zeros(50), torch.full((50,), 0.9)], -1)[None]
+    return out, root
+
+
+P_TOP = math.exp(3) / (math.exp(3) + NUM_CLASSES - 1)
+
+
+def test_decode_publish_drops_far_thin_and_duplicate_boxes():
+    out, root = _hand_outputs()
+    config = DecodeConfig.from_preset('small')
+    [det] = decode_boxes(out, root, config)
+    assert det.slots.tolist() == [0]
+    assert det.label_names == ['chair']
+    np.testing.assert_allclose(det.boxes, [[1.0, 1.2, 0.4, 0.8, 0.6, 0.8, np.pi]], rtol=1e-6)
+    np.testing.assert_allclose(det.scores, [0.9 * P_TOP], rtol=1e-6)
+    np.testing.assert_allclose(det.objectness, [0.9], rtol=1e-6)
+
+
+def test_decode_evaluate_emits_per_class_copies():
+    out, root = _hand_outputs()
+    [det] = decode_boxes(out, root, DecodeConfig.from_preset('small'), mode='evaluate')
+    assert len(det) == 2 * NUM_CLASSES
+    assert set(det.slots.tolist()) == {0, 5}
+    assert (np.diff(det.scores) <= 0).all()
+    for slot, p_obj in ((0, 0.9), (5, 0.3)):
+        rows = det.slots == slot
+        assert sorted(det.labels[rows].tolist()) == list(range(NUM_CLASSES))
+        np.testing.assert_allclose(det.scores[rows].sum(), p_obj, rtol=1e-6)
+    np.testing.assert_allclose(det.scores[0], 0.9 * P_TOP, rtol=1e-6)
+
+
+def test_decode_batches_rows_with_their_own_or_a_shared_root():
+    out, root = _hand_outputs()
+    config = DecodeConfig.from_preset('small')
+    far = root + torch.tensor([0.0, 50.0, 0.0])  # no box is near this one
+    pair = BoxOutputs.concat([out, out])
+    own = decode_boxes(pair, torch.cat([root, far]), config)
+    assert [d.slots.tolist() for d in own] == [[0], []]
+    shared = decode_boxes(pair, root.expand(2, -1, -1), config)  # one window's hypotheses
+    for det in shared:
+        single = decode_boxes(out, root, config)[0]
+        assert det.slots.tolist() == single.slots.tolist() == [0]
+        np.testing.assert_array_equal(det.boxes, single.boxes)
+
+
+def test_decode_all_removed_is_empty():
+    out, root = _hand_outputs()
+    config = DecodeConfig.from_preset('small')
+    for det in (decode_boxes(out, root, config, threshold=0.99)[0],
+                decode_boxes(out, root + torch.tensor([0.0, 50.0, 0.0]), config)[0],
+                decode_boxes(out, root, config, mode='evaluate', threshold=0.99)[0]):
+        assert len(det) == 0
+        assert det.boxes.shape == (0, 7) and det.labels.shape == det.slots.shape == (0,)
+    with pytest.raises(ValueError, match='mode'):
+        decode_boxes(out, root, config, mode='best')
+    with pytest.raises(ValueError, match='root'):
+        decode_boxes(out, root[0], config)
+
+
+def test_set_on_floor_moves_floor_classes_near_the_floor_only():
+    boxes = np.array([[0.0, 0.0, 0.6, 0.5, 0.5, 0.8, 0.3],  # cabinet, bottom 0.2: set down
+                      [1.0, 0.0, 1.7, 0.5, 0.4, 0.6, 0.0],  # cabinet, bottom 1.4 (on a wall): kept
+                      [2.0, 0.0, 0.2, 1.0, 0.6, 0.8, 0.0],  # bed sunk 0.2 into the floor: raised
+                      [3.0, 0.0, 1.0, 0.4, 0.3, 0.3, 0.0]])  # microwave, bottom 0.85: kept
+    labels = np.array([CLASS_INDEX[c] for c in ('cabinet', 'cabinet', 'bed', 'microwave')])
+    before = boxes.copy()
+    placed = set_on_floor(boxes, labels, 1.0)
+    np.testing.assert_array_equal(boxes, before)  # a copy
+    np.testing.assert_allclose(placed[:, 2], [0.4, 1.7, 0.4, 1.0])
+    np.testing.assert_array_equal(np.delete(placed, 2, axis=1), np.delete(before, 2, axis=1))
+    np.testing.assert_array_equal(set_on_floor(boxes, labels, 0.0), before)
+    np.testing.assert_allclose(set_on_floor(boxes, labels, 0.1)[:, 2], [0.6, 1.7, 0.2, 1.0])
+
+
+def test_class_sizes_are_per_class_kmeans_templates_and_round_trip_through_json():
+    boxes = np.zeros((7, 7))
+    boxes[:, 3:6] = [[0.3, 0.3, 1.6], [0.3, 0.3, 1.8], [0.4, 0.4, 1.7],  # floor lamps
+                     [0.2, 0.2, 0.4], [0.2, 0.2, 0.5], [0.25, 0.25, 0.45],  # desk lamps
+                     [0.4, 0.3, 0.2]]  # one microwave
+    labels = np.array([CLASS_INDEX['lamp']] * 6 + [CLASS_INDEX['microwave']])
+    sizes = class_sizes(boxes, labels, 2)
+    assert sizes.shape == (NUM_CLASSES, 2, 3)
+    lamps = sizes[CLASS_INDEX['lamp']][np.argsort(sizes[CLASS_INDEX['lamp'], :, 2])]
+    for kind, rows in ((0, slice(3, 6)), (1, slice(0, 3))):  # each kind's geometric mean
+        np.testing.assert_allclose(lamps[kind], np.exp(np.log(boxes[rows, 3:6]).mean(axis=0)))
+    np.testing.assert_allclose(sizes[CLASS_INDEX['microwave']], [[0.4, 0.3, 0.2]] * 2)
+    assert np.isnan(np.delete(sizes, [CLASS_INDEX['lamp'], CLASS_INDEX['microwave']], axis=0)).all()
+    np.testing.assert_array_equal(class_sizes(boxes, labels, 2), sizes)  # deterministic
+    as_json = sizes_to_json(sizes)
+    assert set(as_json) == {'lamp', 'microwave'} and len(as_json['lamp']) == 2
+    np.testing.assert_array_equal(sizes_from_json(as_json), sizes)
+    with pytest.raises(ValueError, match='unknown class'):
+        sizes_from_json({'piano': [[1.0, 1.0, 1.0]]})
+    with pytest.raises(ValueError, match='triples of positive sizes'):
+        sizes_from_json({'bed': [[1.0, 0.0, 1.0]]})
+    with pytest.raises(ValueError, match='same positive number'):
+        sizes_from_json({'bed': [[1.0, 1.0, 1.0]], 'lamp': [[1.0, 1.0, 1.0]] * 2})
+    with pytest.raises(ValueError, match='templates must be a positive integer'):
+        class_sizes(boxes, labels, 0)
+
+
+def test_with_class_sizes_blends_towards_the_nearest_size_of_the_class():
+    boxes = np.array([[0.0, 0.0, 0.5, 4.0, 1.0, 1.0, 0.2],   # bed, 2x the long bed in length
+                      [1.0, 0.0, 1.0, 0.9, 0.6, 0.4, 0.0],   # lamp: no sizes known
+                      [2.0, 0.0, 0.5, 1.0, 0.5, 0.3, 0.0]])  # bed, nearest the short one
+    labels = np.array([CLASS_INDEX['bed'], CLASS_INDEX['lamp'], CLASS_INDEX['bed']])
+    sizes = np.full((NUM_CLASSES, 2, 3), np.nan)
+    sizes[CLASS_INDEX['bed']] = [[2.0, 1.0, 0.25], [1.0, 1.0, 0.3]]
+    fitted = with_class_sizes(boxes, labels, sizes, 0.5)
+    np.testing.assert_allclose(fitted[0, 3:6], [np.sqrt(8.0), 1.0, 0.5])  # geometric means
+    np.testing.assert_array_equal(fitted[1], boxes[1])
+    np.testing.assert_allclose(fitted[2, 3:6], np.sqrt([1.0, 0.5, 0.09]))
+    np.testing.assert_array_equal(np.delete(fitted, [3, 4, 5], axis=1), np.delete(boxes, [3, 4, 5], axis=1))
+    np.testing.assert_allclose(with_class_sizes(boxes, labels, sizes, 1.0)[[0, 2], 3:6],
+                               [[2.0, 1.0, 0.25], [1.0, 1.0, 0.3]])
+    np.testing.assert_array_equal(with_class_sizes(boxes, labels, sizes, 0.0), boxes)
+    np.testing.assert_array_equal(with_class_sizes(boxes, labels, None, 0.7), boxes)
+
+
+def test_decode_fits_sizes_to_the_class_before_the_floor():
+    out, root = _hand_outputs()
+    config = DecodeConfig.from_preset('small')
+    sizes = np.full((NUM_CLASSES, 1, 3), np.nan)
+    sizes[CLASS_INDEX['chair']] = [0.5, 0.5, 1.0]
+    [det] = decode_boxes(out, root, dataclasses.replace(config, size_prior=1.0), sizes=sizes)
+    # The chair takes its class's size, then stands on the floor with the new height.
+    np.testing.assert_allclose(det.boxes[0, 2:6], [0.5, 0.5, 0.5, 1.0])
+    [own] = decode_boxes(out, root, config)  # no sizes: the network's own
+    np.testing.assert_allclose(own.boxes[0, 3:6], [0.8, 0.6, 0.8], rtol=1e-6)
+    with pytest.raises(ValueError, match='sizes must have shape'):
+        decode_boxes(out, root, config, sizes=sizes[:3])
+
+
+def test_decode_sets_each_class_copy_down_by_its_own_class():
+    out, root = _hand_outputs()
+    out.center[0, 0, 2] = 0.7  # the chair's box floats 0.3 m above the floor
+    config = DecodeConfig.from_preset('small')
+    [det] = decode_boxes(out, root, config, mode='evaluate')
+    chair = (det.slots == 0) & (det.labels == CLASS_INDEX['chair'])
+    lamp = (det.slots == 0) & (det.labels == CLASS_INDEX['lamp'])
+    assert det.boxes[chair, 2].tolist() == pytest.approx([0.4])  # height 0.8, on the floor
+    assert det.boxes[lamp, 2].tolist() == pytest.approx([0.7])  # lamps may stand on furniture
+    [published] = decode_boxes(out, root, config)
+    assert published.boxes[0, 2] == pytest.approx(0.4)
+    [untouched] = decode_boxes(out, root, dataclasses.replace(config, floor_gap=0.0))
+    assert untouched.boxes[0, 2] == pytest.approx(0.7)
+
+
+def test_decode_network_outputs_end_to_end(small):
+    small.eval()
+    joints = synthetic_batch(small.config.num_frames, count=2)[0]
+    with torch.no_grad():
+        enc = small.encode(joints)
+        dets = decode_boxes(small.decode_ml(enc), enc.root, DecodeConfig.from_preset('small'),
+                            mode='evaluate', threshold=0.0)
+    assert len(dets) == 2
+    for det in dets:
+        assert det.boxes.shape[1] == 7 and len(det.scores) == len(det.labels)
