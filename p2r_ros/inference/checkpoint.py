@@ -3,9 +3,18 @@
 The JSON records the preset and every hyperparameter, the class list and skeleton the weights were
 trained for, the hash of the training data's manifest, the metrics at save time, and the SHA-256
 of its tensor file, so a JSON can never be paired with the wrong tensors unnoticed.
+
+FORMAT_VERSION changes only when the layout of the files does. A field added to a section since
+(a new network size, a new decoding setting) is missing from the checkpoints saved before it, so
+load_checkpoint completes their JSON with UPGRADES, each of which fills one such field with the
+value that means "as that checkpoint was trained"; the files on disk stay as they were written,
+and everything that reads a checkpoint sees one complete for the current code.
 """
 
+import copy
 import json
+from collections.abc import Callable
+from dataclasses import asdict
 from pathlib import Path
 
 import torch
@@ -13,6 +22,7 @@ from safetensors.torch import load_file, save_file
 
 from p2r_ros.core.classes import CLASSES
 from p2r_ros.core.files import atomic_output, read_versioned_json, sha256_file
+from p2r_ros.model import DecodeConfig
 
 FORMAT = 'p2r_ros.checkpoint'
 FORMAT_VERSION = 1
@@ -39,8 +49,41 @@ def save_checkpoint(path: str | Path, tensors: dict[str, torch.Tensor], meta: di
         tmp.write_text(json.dumps(record, indent=1, sort_keys=True) + '\n')
 
 
+def _scene_context(meta: dict) -> None:
+    """model.scene_context, absent from checkpoints trained before the scene context: False,
+    the network they were trained as (their tensors hold no scene.* layers).
+    """
+    if isinstance(meta.get('model'), dict):
+        meta['model'].setdefault('scene_context', False)
+
+
+def _decode_settings(meta: dict) -> None:
+    """decode.*, a decoding setting newer than the checkpoint (floor_gap, for one): the value of
+    the checkpoint's preset. Decoding is post-processing, not learned, so the preset's value is
+    what that checkpoint would be decoded with had it been saved today; a checkpoint without a
+    preset has none to take and stays incomplete (Predictor.load then names the missing keys).
+    """
+    if isinstance(meta.get('decode'), dict) and 'preset' in meta:
+        meta['decode'] = {**asdict(DecodeConfig.from_preset(meta['preset'])), **meta['decode']}
+
+
+# In the order the fields were added; each fills only what a checkpoint lacks, so an upgraded or
+# current checkpoint passes through unchanged.
+UPGRADES: tuple[Callable[[dict], None], ...] = (_scene_context, _decode_settings)
+
+
+def upgrade_meta(meta: dict) -> dict:
+    """A checkpoint's JSON as read, completed for the current code (UPGRADES); meta is not changed."""
+    upgraded = copy.deepcopy(meta)
+    for step in UPGRADES:
+        step(upgraded)
+    return upgraded
+
+
 def load_checkpoint(path: str | Path) -> tuple[dict[str, torch.Tensor], dict]:
-    """(tensors, metadata); a ValueError says why the pair cannot be used."""
+    """(tensors, metadata upgraded for the current code); a ValueError says why the pair cannot
+    be used.
+    """
     tensor_path, meta_path = checkpoint_paths(path)
     for p in (tensor_path, meta_path):
         if not p.is_file():
@@ -54,7 +97,7 @@ def load_checkpoint(path: str | Path) -> tuple[dict[str, torch.Tensor], dict]:
     if meta.get('skeleton') != SKELETON:
         raise ValueError(f'{meta_path.name} was trained for skeleton {meta.get("skeleton")!r}, '
                          f'not {SKELETON!r}')
-    return load_file(str(tensor_path)), meta
+    return load_file(str(tensor_path)), upgrade_meta(meta)
 
 
 def model_tensors(tensors: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:

@@ -50,19 +50,14 @@ class Predictor:
         """The shipped default weights, or a checkpoint NAME(.json|.safetensors)."""
         path = DEFAULT_WEIGHTS if path is None else Path(path)
         tensors, meta = load_checkpoint(path)
-        config = P2RNetConfig.from_mapping({**P2RNetConfig.LEGACY, **meta['model']}, 'checkpoint model')
+        config = P2RNetConfig.from_mapping(meta.get('model'), 'checkpoint model')
         model = P2RNet(config)
         try:
             model.load_state_dict(model_tensors(tensors))
         except RuntimeError as error:
             raise ValueError(f'checkpoint {path} does not fit its own config: '
                              f'{str(error).splitlines()[0]}') from None
-        decode = meta['decode']
-        if 'preset' in meta:
-            # Decoding is post-processing, not learned: a setting newer than the checkpoint (such
-            # as floor_gap, session 8) comes from the checkpoint's preset.
-            decode = {**asdict(DecodeConfig.from_preset(meta['preset'])), **decode}
-        return cls(model.to(device), DecodeConfig.from_mapping(decode, 'checkpoint decode'),
+        return cls(model.to(device), DecodeConfig.from_mapping(meta.get('decode'), 'checkpoint decode'),
                    {**meta, 'checkpoint': str(path)})
 
     @classmethod

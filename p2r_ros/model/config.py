@@ -2,7 +2,8 @@
 
 Every field of every section must be given in the preset (no defaults in code), so that a number
 is written down in one place, and a checkpoint's copy of a section rebuilds exactly what it was
-trained as.
+trained as; a checkpoint older than a field is completed before it gets here
+(p2r_ros.inference.checkpoint.UPGRADES).
 """
 
 from collections.abc import Mapping
@@ -100,10 +101,6 @@ class P2RNetConfig(PresetSection):
     num_modes: int
     num_draws: int
     scene_context: bool  # proposals also see the whole window's pooled features (not in the paper)
-
-    # Fields newer than some saved checkpoints, with the value that rebuilds the network those
-    # checkpoints were trained as (Predictor.load fills them in when a checkpoint lacks them).
-    LEGACY: ClassVar[dict[str, object]] = {'scene_context': False}
 
     def __post_init__(self) -> None:
         """Reject sizes the network cannot be built with, naming the field."""

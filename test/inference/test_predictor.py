@@ -1,11 +1,15 @@
+import copy
+import json
+from dataclasses import asdict
+
 import numpy as np
 import pytest
 import torch
 
 from p2r_ros.core.classes import CLASS_INDEX, NUM_CLASSES
 from p2r_ros.core.trajectory import Trajectory
-from p2r_ros.inference.checkpoint import load_checkpoint, save_checkpoint
-from p2r_ros.inference.predictor import Predictor
+from p2r_ros.inference.checkpoint import checkpoint_paths, load_checkpoint, save_checkpoint, upgrade_meta
+from p2r_ros.inference.predictor import DEFAULT_WEIGHTS, Predictor
 from p2r_ros.model import DecodeConfig
 
 
@@ -122,6 +126,25 @@ def test_a_checkpoint_older_than_the_scene_context_loads_without_it(predictor, d
     assert not old.model.config.scene_context and old.model.scene is None
     # The untrained predictor's scene context starts at zero: the same layout either way.
     assert old.predict(demo, threshold=0.0) == predictor.predict(demo, threshold=0.0)
+
+
+def test_upgrading_completes_an_old_checkpoints_json_and_keeps_a_current_one(predictor):
+    current = {'preset': 'small', 'model': predictor.meta['model'], 'decode': asdict(predictor.decode_config)}
+    assert upgrade_meta(current) == current
+    old = {'preset': 'small',
+           'model': {k: v for k, v in current['model'].items() if k != 'scene_context'},
+           'decode': {k: v for k, v in current['decode'].items() if k != 'floor_gap'}}
+    as_read = copy.deepcopy(old)
+    upgraded = upgrade_meta(old)
+    assert old == as_read  # a copy: what was read stays as it was
+    assert upgraded['model']['scene_context'] is False
+    assert upgraded['decode']['floor_gap'] == DecodeConfig.from_preset('small').floor_gap
+    assert upgrade_meta(upgraded) == upgraded
+
+
+def test_the_shipped_checkpoint_needs_no_upgrade():
+    _, meta = load_checkpoint(DEFAULT_WEIGHTS)
+    assert meta == json.loads(checkpoint_paths(DEFAULT_WEIGHTS)[1].read_text())
 
 
 def test_a_checkpoint_carries_its_class_sizes_into_decoding(predictor, demo, tmp_path):
