@@ -18,13 +18,16 @@ from pathlib import Path
 import torch
 
 import p2r_ros.bags.offline
-from p2r_ros.bags.bag import read_messages
+import p2r_ros.inference.predictor
+import p2r_ros.streaming.output
+from p2r_ros.bags.bag import BagWriter, read_messages
 from p2r_ros.bags.offline import process_bag
 from p2r_ros.core.resources import share_path
 from p2r_ros.inference.predictor import Predictor
 from p2r_ros.messages.topics import RECORDED_POSES_TOPIC
 from p2r_ros.model import P2RNet
 from p2r_ros.streaming.params import defaults
+from p2r_ros.streaming.stream import LayoutStream
 
 
 def duration_s(bag: Path) -> float:
@@ -36,18 +39,21 @@ def duration_s(bag: Path) -> float:
 def timed_stages() -> collections.Counter:
     """Wrap the pipeline's stages in wall-clock timers; returns the Counter they add seconds to.
 
-    The stages are the functions offline processing calls by name, so the wrapping measures the
-    real pipeline (cProfile would inflate its many small Python calls instead).
+    The stages are public functions and methods that offline processing reaches by name, so the
+    wrapping measures the real pipeline (cProfile would inflate its many small Python calls
+    instead). The module-level functions are wrapped where they are looked up.
     """
     spent: collections.Counter = collections.Counter()
-    stages = [(Predictor, '_encode', 'encoder (with resampling)'),
-              (Predictor, '_layouts', 'decoding and NMS (ML + samples)'),
+    stages = [(p2r_ros.inference.predictor, 'model_input', 'window resampling and offset'),
+              (P2RNet, 'encode', 'encoder'),
+              (P2RNet, 'decode_ml', 'ML decoders'),
               (P2RNet, 'decode_samples', 'sample draws'),
-              (p2r_ros.bags.offline, 'sample_markers', 'sample markers'),
-              (p2r_ros.bags.offline, 'layout_markers', 'layout markers'),
-              (p2r_ros.bags.offline, 'serialize_markers', 'marker serialisation'),
-              (p2r_ros.bags.offline.BagWriter, 'write_raw', 'bag writing'),
-              (p2r_ros.bags.offline.LayoutStream, 'add', 'pose conversion and window'),
+              (p2r_ros.inference.predictor, 'decode_boxes', 'decoding and NMS (ML + samples)'),
+              (p2r_ros.streaming.output, 'sample_markers', 'sample markers'),
+              (p2r_ros.streaming.output, 'layout_markers', 'layout markers'),
+              (p2r_ros.streaming.output, 'serialize_markers', 'marker serialisation'),
+              (BagWriter, 'write_raw', 'bag writing'),
+              (LayoutStream, 'add', 'pose conversion and window'),
               (p2r_ros.bags.offline, 'parse_pose_array', 'pose parsing')]
     for owner, name, label in stages:
         inner = getattr(owner, name)
@@ -105,6 +111,7 @@ def main() -> None:
                 best = min(best, time.perf_counter() - began)
         print(f'threads={threads} workers={workers} samples={samples} out_bag={write}: '
               f'{len(result.predictions)} layouts in {best:.2f} s = {span / best:.1f}x real time', flush=True)
+
 
 if __name__ == '__main__':
     main()
