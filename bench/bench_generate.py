@@ -2,7 +2,7 @@
 
     .venv/bin/python bench/bench_generate.py --sequences 14000 --workers 2
 
-The issue's target: 14,000 sequences in at most 20 minutes on a 2-core machine, with memory bounded
+The target: 14,000 sequences in at most 20 minutes on a 2-core machine, with memory bounded
 (peak RSS independent of the sequence count, since shards stream to disk).
 """
 

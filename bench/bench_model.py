@@ -7,7 +7,7 @@ Latency is the median of --repeats runs at batch 1 on a 2-minute window (600 fra
 resampled to the preset's T), with 1 and 2 torch threads: the maximum-likelihood layout (encode,
 decode, NMS, boxes back in the input frame) and 10 sampled layouts from the same encoder pass.
 Training throughput is sequences per second of forward + backward + Adam steps at the preset's
-batch size on generated-like input. Targets for `small` (issue 4): ML <= 25 ms on one core, 10
+batch size on generated-like input. Targets for `small`: ML <= 25 ms on one core, 10
 samples <= twice that.
 """
 

@@ -36,6 +36,7 @@ from p2r_ros.training.data import open_dataset
 
 ROOT = Path(__file__).resolve().parents[1]
 TICKS = os.sysconf('SC_CLK_TCK')
+SAMPLE_PERIOD_S = 5.0  # CPU and RSS of the node; the first period is its warm-up and is not reported
 
 
 def process_sample(pid: int) -> tuple[float, float]:
@@ -122,7 +123,7 @@ def run_rate(rate: float, seconds: float, joints: np.ndarray, inference_hz: floa
                 sent += 1
             if now >= next_sample:
                 samples.append((now - start, *process_sample(node_proc.pid)))
-                next_sample += 5.0
+                next_sample += SAMPLE_PERIOD_S
             executor.spin_once(timeout_sec=max(0.0, start + sent * period - time.monotonic()))
         end = time.monotonic() + 3.0
         while time.monotonic() < end:  # the last diagnostics
@@ -141,7 +142,7 @@ def run_rate(rate: float, seconds: float, joints: np.ndarray, inference_hz: floa
             **{f'{name}_median_max': [round(float(np.median(values)), 1), round(float(np.max(values)), 1)]
                if values else None
                for name, values in (('inference_ms', inference_ms), ('inference_cpu_ms', inference_cpu_ms))},
-            'cpu_percent_first_last': [round(100 * busy[1], 1), round(100 * busy[-1], 1)],
+            'cpu_percent_first_last': [round(100 * float(busy[1]), 1), round(100 * float(busy[-1]), 1)],
             'rss_mib': [round(float(r), 1) for r in rss[1::max(1, len(rss) // 6)]],
             'exit_code': code}
 
@@ -154,6 +155,9 @@ def main() -> None:
     parser.add_argument('--inference-hz', type=float, default=1.0)
     parser.add_argument('--threads', type=int, default=1, help="the node's torch threads")
     args = parser.parse_args()
+    if args.seconds < 3 * SAMPLE_PERIOD_S:
+        parser.error(f'--seconds must be at least {3 * SAMPLE_PERIOD_S:g}: CPU use is reported from the '
+                     f'second {SAMPLE_PERIOD_S:g} s on')
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     os.environ.setdefault('ROS_DOMAIN_ID', '77')
     joints = motion()

@@ -5,7 +5,7 @@ compare; here every window is run by each checkpoint in turn, and the drift touc
 Windows are the node's default (120 s, ending every --every seconds of the bundled bedroom
 recording), with its 30 Hz poses as they come out of the bag.
 
-    .venv/bin/python bench/compare_checkpoints.py runs/small_v5/best p2r_ros/weights/p2r_small
+    OMP_NUM_THREADS=1 .venv/bin/python bench/compare_checkpoints.py CKPT_A p2r_ros/weights/p2r_small
 """
 
 import argparse
@@ -50,21 +50,23 @@ def main() -> None:
     for predictor in predictors:
         predictor.warm_up()
     windows = bag_windows(args.bag, 120.0, args.every)
-    times: dict[str, list[list[float]]] = {c: [[], []] for c in args.checkpoints}
+    # Per checkpoint in the order given (the same one twice times the drift between runs alone):
+    # the ML layout's and ML + samples' seconds.
+    times: list[tuple[list[float], list[float]]] = [([], []) for _ in predictors]
     for _ in range(args.repeats):
         for window in windows:
-            for name, predictor in zip(args.checkpoints, predictors, strict=True):
+            for predictor, (ml, both) in zip(predictors, times, strict=True):
                 began = time.perf_counter()
                 predictor.predict(window)
                 middle = time.perf_counter()
                 predictor.predict_with_samples(window, args.samples)
-                times[name][0].append(middle - began)
-                times[name][1].append(time.perf_counter() - middle)
+                ml.append(middle - began)
+                both.append(time.perf_counter() - middle)
     print(f'{len(windows)} windows x {args.repeats}, 1 thread, interleaved')
     print(f'| checkpoint | frames | ML layout, median / p90 | ML + {args.samples} samples, median / p90 |')
     print('|---|---|---|---|')
-    for name, predictor in zip(args.checkpoints, predictors, strict=True):
-        ml, both = (1000 * np.array(t) for t in times[name])
+    for name, predictor, seconds in zip(args.checkpoints, predictors, times, strict=True):
+        ml, both = (1000 * np.array(t) for t in seconds)
         print(f'| {name} | {predictor.num_frames} | {np.median(ml):.1f} / {np.quantile(ml, 0.9):.1f} ms '
               f'| {np.median(both):.1f} / {np.quantile(both, 0.9):.1f} ms |')
 

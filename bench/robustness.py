@@ -1,4 +1,4 @@
-"""Validation mAP of the shipped model with one realistic input difference at a time.
+"""Validation mAP with one realistic input difference at a time.
 
 Each row scores the maximum-likelihood layouts of the validation sequences made with one setting
 of `validation.INPUT_DIFFERENCES` (another yaw, mirroring, a small or tall body, tracker noise,
