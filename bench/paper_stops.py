@@ -1,7 +1,7 @@
 r"""What the model puts under each stop of the Pose2Room demo trajectory.
 
 The paper's demo trajectory (bundled in examples/, no ground truth) is read stop by stop in
-docs/RESULTS.md: does a low stop (sitting or crouching) get a seat-class box under the pelvis?
+docs/MODEL.md: does a low stop (sitting or crouching) get a seat-class box under the pelvis?
 This prints the table that reading comes from (`p2r_ros.training.stops`): each stop (the pelvis
 slower than --speed for at least --min-stop seconds), its mean and lowest pelvis, and the box of
 the maximum-likelihood layout whose footprint is nearest. The layout is the model's prediction of
