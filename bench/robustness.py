@@ -8,9 +8,9 @@ truth follows every change. The first row, as generated, is `p2r evaluate`'s mAP
     OMP_NUM_THREADS=2 .venv/bin/python bench/robustness.py --data data/generated/v1 [--every 2]
 """
 
+from p2r_ros.training.evaluation import evaluation_examples
 from p2r_ros.training.validation import (
     INPUT_DIFFERENCES,
-    examples_under,
     map_cells,
     parse_part,
     part_parser,
@@ -24,7 +24,7 @@ def main() -> None:
     print(f'{len(samples)} sequences of {args.split}')
     print('| input | mAP@0.25 | mAP@0.5 |\n|---|---|---|')
     for name, config in INPUT_DIFFERENCES:
-        examples = examples_under(samples, predictor.num_frames, config)
+        examples = evaluation_examples(samples, predictor.num_frames, config)
         print(f'| {name} {map_cells(score_ml(predictor, examples))}', flush=True)
 
 

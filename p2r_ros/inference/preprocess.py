@@ -72,8 +72,8 @@ def resample_average(joints: np.ndarray, times_s: np.ndarray, num_frames: int) -
 
     A 2-minute window becomes 128 model frames, about one a second, so a 30-120 Hz tracker puts
     30-120 frames into each. Interpolating two of them would pass their per-frame jitter on in
-    full; their mean cuts white noise by the square root of their number (docs/RESULTS.md, "Input
-    unlike the generator's").
+    full; their mean cuts white noise by the square root of their number (bench/tracker_noise.py
+    measures what that is worth: docs/MODEL.md).
     """
     uniform = np.linspace(times_s[0], times_s[-1], num_frames)
     period = (times_s[-1] - times_s[0]) / (num_frames - 1)

@@ -36,7 +36,7 @@ class Sample:
     room_kind: str
     fps: float
     joints: np.ndarray  # (T, 22, 3) float32
-    action: np.ndarray  # (T,) int8 into synth.scene.ACTIONS
+    action: np.ndarray  # (T,) int8 into p2r_ros.core.actions.ACTIONS
     active_item: np.ndarray  # (T,) int16 into the furniture, -1 when none
     room_outline: np.ndarray  # (P, 2) floor polygon, counter-clockwise
     furniture_boxes: np.ndarray  # (M, 7) every object in the room, targets included

@@ -17,9 +17,13 @@ from p2r_ros.training.augment import AugmentConfig, make_example
 from p2r_ros.training.data import Sample
 
 
-def evaluation_examples(samples: Sequence[Sample], num_frames: int) -> list[dict[str, np.ndarray]]:
-    """The un-augmented model view of every sample."""
-    config = AugmentConfig.none()
+def evaluation_examples(samples: Sequence[Sample], num_frames: int,
+                        config: AugmentConfig | None = None) -> list[dict[str, np.ndarray]]:
+    """The model view of every sample, un-augmented unless `config` says otherwise (an input
+    difference to score under); each sample's draws are seeded by its sequence id, so every run
+    scores the same examples.
+    """
+    config = AugmentConfig.none() if config is None else config
     return [make_example(s, num_frames, config, np.random.default_rng(s.sequence_id))
             for s in samples]
 

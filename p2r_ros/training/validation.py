@@ -16,7 +16,7 @@ from p2r_ros.core.classes import CLASS_INDEX
 from p2r_ros.inference.predictor import Predictor
 from p2r_ros.inference.preprocess import model_input, resample_uniform
 from p2r_ros.model import Detections
-from p2r_ros.training.augment import AugmentConfig, make_example, pad_ground_truth
+from p2r_ros.training.augment import AugmentConfig, pad_ground_truth
 from p2r_ros.training.data import Sample, open_dataset
 from p2r_ros.training.evaluation import detect, ground_truth, score
 
@@ -81,14 +81,6 @@ def parse_part(parser: argparse.ArgumentParser) -> tuple[argparse.Namespace, Pre
         return args, load_predictor(args.checkpoint), load_part(args.data, args.split, args.every)
     except ValueError as error:
         parser.error(str(error))
-
-
-def examples_under(samples: list[Sample], num_frames: int,
-                   config: AugmentConfig) -> list[dict[str, np.ndarray]]:
-    """The model view of every sample under one augmentation setting, drawn from a generator
-    seeded by its sequence id, as evaluation_examples does: every run scores the same draws.
-    """
-    return [make_example(s, num_frames, config, np.random.default_rng(s.sequence_id)) for s in samples]
 
 
 def tracker_example(sample: Sample, rate: float, noise_m: float, num_frames: int) -> dict[str, np.ndarray]:

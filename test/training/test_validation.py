@@ -14,7 +14,6 @@ from p2r_ros.training.evaluation import evaluation_examples
 from p2r_ros.training.report import evaluate_checkpoint
 from p2r_ros.training.validation import (
     INPUT_DIFFERENCES,
-    examples_under,
     load_part,
     load_predictor,
     map_cells,
@@ -94,15 +93,6 @@ def test_parse_part_loads_the_sequences_it_names(tiny_data, monkeypatch):
     assert [s.sequence_id for s in samples] == ids[::2]
 
 
-def test_examples_under_the_clean_view_are_the_evaluation_examples(tiny_data):
-    samples = load_part(str(tiny_data), 's1/test')
-    clean = examples_under(samples, 64, AugmentConfig.none())
-    for mine, theirs in zip(clean, evaluation_examples(samples, 64), strict=True):
-        assert mine.keys() == theirs.keys()
-        for key in mine:
-            np.testing.assert_array_equal(mine[key], theirs[key])
-
-
 def interior_error(example: dict, clean: dict, sample: Sample) -> np.ndarray:
     """The joints' difference from the clean example's in the room's frame (the noise moves the
     window's offset too, through the floor estimate), without the first and last model frames,
@@ -115,9 +105,9 @@ def interior_error(example: dict, clean: dict, sample: Sample) -> np.ndarray:
 def test_a_noise_row_adds_seeded_noise_that_resampling_averages(tiny_data):
     samples = load_part(str(tiny_data), 's1/test')
     noisy = dict(INPUT_DIFFERENCES)['joint noise 5 cm']
-    first, again = examples_under(samples, 64, noisy), examples_under(samples, 64, noisy)
+    first, again = evaluation_examples(samples, 64, noisy), evaluation_examples(samples, 64, noisy)
     np.testing.assert_array_equal(first[0]['joints'], again[0]['joints'])
-    clean = examples_under(samples, 64, AugmentConfig.none())
+    clean = evaluation_examples(samples, 64)
     # Each interior model frame is the mean of the stored frames within half a model period.
     per_model_frame = (len(samples[0].joints) - 1) / 63
     error = interior_error(first[0], clean[0], samples[0])
@@ -127,7 +117,7 @@ def test_a_noise_row_adds_seeded_noise_that_resampling_averages(tiny_data):
 def test_the_clean_row_is_the_map_p2r_evaluate_reports(tiny_data):
     predictor = load_predictor(None)
     samples = load_part(str(tiny_data), 's1/test')
-    mine = score_ml(predictor, examples_under(samples, predictor.num_frames, INPUT_DIFFERENCES[0][1]))
+    mine = score_ml(predictor, evaluation_examples(samples, predictor.num_frames, INPUT_DIFFERENCES[0][1]))
     theirs = evaluate_checkpoint(None, tiny_data, 's1', hypotheses=0, progress=False)
     assert mine['map@0.25'] == theirs['map@0.25'] and mine['map@0.5'] == theirs['map@0.5']
     assert 0.0 < mine['map@0.25'] <= 1.0
