@@ -1,6 +1,6 @@
 # P2R-Net sized for CPUs, the shipped default: 4 x 32-channel ST-GCN blocks, 128 frames, 329 k
 # parameters with the scene context (296 k without; paper: 1.38 M on our 22 joints). 128 frames
-# rather than 256: a third less time per window for 1.1 points of S1 mAP@0.5 (docs/RESULTS.md).
+# rather than 256: a third less time per window (no parameter depends on the frame count).
 # Measured on one core (bench/compare_checkpoints.py, the bedroom recording's 2-minute windows):
 # the maximum-likelihood layout of a window (resampling, encode, decode, NMS) 11.6 ms, with 10
 # sampled layouts 17.3 ms. docs/BENCHMARKS.md has the figures and their spread.

@@ -18,10 +18,12 @@ from dataclasses import asdict
 from pathlib import Path
 
 import torch
+from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 
 from p2r_ros.core.classes import CLASSES
 from p2r_ros.core.files import atomic_output, read_versioned_json, sha256_file
+from p2r_ros.inference.errors import CheckpointError
 from p2r_ros.model import DecodeConfig
 
 FORMAT = 'p2r_ros.checkpoint'
@@ -81,23 +83,30 @@ def upgrade_meta(meta: dict) -> dict:
 
 
 def load_checkpoint(path: str | Path) -> tuple[dict[str, torch.Tensor], dict]:
-    """(tensors, metadata upgraded for the current code); a ValueError says why the pair cannot
-    be used.
+    """(tensors, metadata upgraded for the current code); a CheckpointError says why the pair
+    cannot be used.
     """
     tensor_path, meta_path = checkpoint_paths(path)
     for p in (tensor_path, meta_path):
         if not p.is_file():
-            raise ValueError(f'checkpoint file {p} not found')
-    meta = read_versioned_json(meta_path, FORMAT, FORMAT_VERSION)
+            raise CheckpointError(f'checkpoint file {p} not found')
+    try:
+        meta = read_versioned_json(meta_path, FORMAT, FORMAT_VERSION)
+    except ValueError as error:
+        raise CheckpointError(str(error)) from None
     if meta.get('tensors_sha256') != sha256_file(tensor_path):
-        raise ValueError(f'{tensor_path.name} does not belong to {meta_path.name}: the tensor file '
-                         'was changed or replaced (SHA-256 mismatch)')
+        raise CheckpointError(f'{tensor_path.name} does not belong to {meta_path.name}: the tensor file '
+                              'was changed or replaced (SHA-256 mismatch)')
     if meta.get('classes') != list(CLASSES):
-        raise ValueError(f'{meta_path.name} was trained for other classes: {meta.get("classes")}')
+        raise CheckpointError(f'{meta_path.name} was trained for other classes: {meta.get("classes")}')
     if meta.get('skeleton') != SKELETON:
-        raise ValueError(f'{meta_path.name} was trained for skeleton {meta.get("skeleton")!r}, '
-                         f'not {SKELETON!r}')
-    return load_file(str(tensor_path)), upgrade_meta(meta)
+        raise CheckpointError(f'{meta_path.name} was trained for skeleton {meta.get("skeleton")!r}, '
+                              f'not {SKELETON!r}')
+    try:
+        tensors = load_file(str(tensor_path))
+    except SafetensorError as error:  # a hash that matches a file which is no safetensors file
+        raise CheckpointError(f'{tensor_path.name} is not a readable safetensors file: {error}') from None
+    return tensors, upgrade_meta(meta)
 
 
 def model_tensors(tensors: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:

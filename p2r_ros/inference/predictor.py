@@ -15,6 +15,7 @@ import torch
 from p2r_ros.core.layout import Layout, Prediction
 from p2r_ros.core.trajectory import Trajectory
 from p2r_ros.inference.checkpoint import load_checkpoint, model_tensors
+from p2r_ros.inference.errors import CheckpointError
 from p2r_ros.inference.preprocess import model_input
 from p2r_ros.model import (
     BoxOutputs,
@@ -50,15 +51,18 @@ class Predictor:
         """The shipped default weights, or a checkpoint NAME(.json|.safetensors)."""
         path = DEFAULT_WEIGHTS if path is None else Path(path)
         tensors, meta = load_checkpoint(path)
-        config = P2RNetConfig.from_mapping(meta.get('model'), 'checkpoint model')
+        try:
+            config = P2RNetConfig.from_mapping(meta.get('model'), 'checkpoint model')
+            decode = DecodeConfig.from_mapping(meta.get('decode'), 'checkpoint decode')
+        except ValueError as error:
+            raise CheckpointError(f'{path}: {error}') from None
         model = P2RNet(config)
         try:
             model.load_state_dict(model_tensors(tensors))
         except RuntimeError as error:
-            raise ValueError(f'checkpoint {path} does not fit its own config: '
-                             f'{str(error).splitlines()[0]}') from None
-        return cls(model.to(device), DecodeConfig.from_mapping(meta.get('decode'), 'checkpoint decode'),
-                   {**meta, 'checkpoint': str(path)})
+            raise CheckpointError(f'checkpoint {path} does not fit its own config: '
+                                  f'{str(error).splitlines()[0]}') from None
+        return cls(model.to(device), decode, {**meta, 'checkpoint': str(path)})
 
     @classmethod
     def untrained(cls, preset: str = 'small', seed: int = 0) -> 'Predictor':

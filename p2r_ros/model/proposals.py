@@ -59,8 +59,7 @@ class Proposals(nn.Module):
             picked = gather(vote_xyz, picks)
         # A cluster's centre is the centroid of its ball's votes, not the one vote FPS picked:
         # each vote is a noisy guess at the same object centre, and the mean of the guesses is
-        # a better one. With the weights trained on the picked vote, this alone raised validation
-        # mAP@0.5 from 12.6 to 18.7 (docs/RESULTS.md). The box losses reach the votes through it.
+        # a better one (docs/DEPARTURES.md). The box losses reach the votes through it.
         groups, centres = ball_groups(vote_xyz, picked, c.cluster_radius, c.cluster_size)
         # The first Linear acts per vote, so it runs on the M votes before the S x n gather
         # (4x fewer rows in the small preset) instead of on every grouped copy.

@@ -1,12 +1,16 @@
 """Named failures: callers tell a bad input, window, parameter or bag apart, and all are ValueErrors."""
 
+import hashlib
+import json
+
 import numpy as np
 import pytest
 
 from p2r_ros.bags.bag import read_messages
 from p2r_ros.bags.errors import BagError
-from p2r_ros.inference.errors import InputError, WindowError
+from p2r_ros.inference.errors import CheckpointError, InputError, WindowError
 from p2r_ros.inference.inputs import load_trajectory
+from p2r_ros.inference.predictor import WEIGHTS_DIR, Predictor
 from p2r_ros.inference.preprocess import check_window
 from p2r_ros.streaming.errors import ParameterError, RejectedFrameError
 from p2r_ros.streaming.params import load_params_file
@@ -40,6 +44,28 @@ def test_streaming_and_bag_failures_have_their_own_types(tmp_path):
         list(read_messages(tmp_path / 'no_bag'))
 
 
-@pytest.mark.parametrize('error', [InputError, WindowError, ParameterError, BagError])
+@pytest.mark.parametrize('error', [CheckpointError, InputError, WindowError, ParameterError, BagError])
 def test_every_named_failure_is_a_value_error(error):
     assert issubclass(error, ValueError)
+
+
+def _copy_with_tensors(tmp_path, data: bytes, **meta_changes) -> str:
+    """The shipped checkpoint's JSON beside other tensor bytes, its hash made to match them."""
+    meta = json.loads((WEIGHTS_DIR / 'p2r_small.json').read_text())
+    (tmp_path / 'ckpt.safetensors').write_bytes(data)
+    meta.update(tensors_sha256=hashlib.sha256(data).hexdigest(), **meta_changes)
+    (tmp_path / 'ckpt.json').write_text(json.dumps(meta))
+    return str(tmp_path / 'ckpt')
+
+
+def test_a_checkpoint_that_cannot_be_used_is_a_checkpoint_error(tmp_path):
+    shipped = (WEIGHTS_DIR / 'p2r_small.safetensors').read_bytes()
+    with pytest.raises(CheckpointError, match='not found'):
+        Predictor.load(tmp_path / 'absent')
+    with pytest.raises(CheckpointError, match='not a readable safetensors file'):
+        Predictor.load(_copy_with_tensors(tmp_path, shipped[:len(shipped) // 2]))
+    with pytest.raises(CheckpointError, match='checkpoint model'):
+        Predictor.load(_copy_with_tensors(tmp_path, shipped, model='small'))
+    (tmp_path / 'ckpt.json').write_text('{"format": "p2r_ros.checkpoint"')
+    with pytest.raises(CheckpointError, match='not valid JSON'):
+        Predictor.load(tmp_path / 'ckpt')
