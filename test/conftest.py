@@ -60,17 +60,3 @@ def executor(ros_context):
     ex = SingleThreadedExecutor(context=ros_context)
     yield ex
     ex.shutdown()
-
-
-def spin_until(executor, predicate, timeout_s: float = 10.0, step=None) -> bool:
-    """Spin until predicate() is true (calling step() between spins, e.g. to publish)."""
-    import time
-
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        if step is not None:
-            step()
-        executor.spin_once(timeout_sec=0.02)
-        if predicate():
-            return True
-    return False

@@ -9,9 +9,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import spin_until
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from ros_graph import spin_until
 from visualization_msgs.msg import Marker, MarkerArray
 
 from p2r_ros.bags.bag import bag_topics, read_messages
