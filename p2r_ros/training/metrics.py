@@ -230,6 +230,13 @@ def _match(det: ScoredBoxes, ious: np.ndarray, thr: float) -> np.ndarray:
     return tp
 
 
+def true_positives(det: ScoredBoxes, gt: GroundTruth, iou_threshold: float) -> np.ndarray:
+    """(N,) whether each detection of one sample matches a true box of its class, matched greedily
+    in score order as AP matches them: what a calibration table scores each box's confidence by.
+    """
+    return _match(det, _class_ious(det, gt), check_iou_threshold(iou_threshold))
+
+
 def _summarise(detections: Sequence[ScoredBoxes], ground_truth: Sequence[GroundTruth],
                tps: Sequence[np.ndarray], thr: float) -> DetectionResult:
     """Pool the matched detections of all samples into per-class curves, AP and mAP."""

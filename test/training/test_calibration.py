@@ -1,0 +1,37 @@
+"""Reliability tables and ECE on hand-made scores and boxes."""
+
+import numpy as np
+import pytest
+
+from p2r_ros.training.calibration import box_hits, reliability
+from p2r_ros.training.metrics import GroundTruth, ScoredBoxes
+
+
+def test_a_calibrated_score_has_no_error_and_an_overconfident_one_shows_its_gap():
+    scores = np.array([0.15] * 20 + [0.85] * 20)
+    calibrated = np.array([True] * 3 + [False] * 17 + [True] * 17 + [False] * 3)
+    table = reliability(scores, calibrated)
+    assert [(b.low, b.count, b.hit_rate) for b in table.bins] == [(0.1, 20, 0.15), (0.8, 20, 0.85)]
+    assert table.ece == pytest.approx(0.0)
+    overconfident = reliability(np.full(10, 0.95), np.array([True] * 2 + [False] * 8))
+    assert overconfident.ece == pytest.approx(0.75)
+    assert '| 0.9-1.0 | 10 | 0.950 | 0.200 |' in overconfident.markdown()
+
+
+def test_a_score_of_one_falls_in_the_last_bin_and_bad_input_is_refused():
+    assert reliability(np.array([1.0]), np.array([True])).bins[0].low == 0.9
+    with pytest.raises(ValueError, match='in \\[0, 1\\]'):
+        reliability(np.array([1.5]), np.array([True]))
+    with pytest.raises(ValueError, match='no boxes'):
+        reliability(np.zeros(0), np.zeros(0, bool))
+
+
+def test_box_hits_match_of_the_class_or_of_any_object():
+    cube = [0.0, 0.0, 0.5, 1.0, 1.0, 1.0, 0.0]
+    elsewhere = [5.0, 0.0, 0.5, 1.0, 1.0, 1.0, 0.0]
+    found = [ScoredBoxes(np.array([cube, elsewhere]), np.array([4, 4]), np.array([0.9, 0.8]))]
+    truth = [GroundTruth(np.array([cube]), np.array([13]))]  # a sofa where a chair was predicted
+    scores, hits = box_hits(found, truth, 0.25)
+    assert scores.tolist() == [0.9, 0.8] and hits.tolist() == [False, False]
+    _, hits = box_hits(found, truth, 0.25, class_agnostic=True)
+    assert hits.tolist() == [True, False]
