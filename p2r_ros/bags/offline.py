@@ -22,8 +22,7 @@ from p2r_ros.core.layout import Prediction
 from p2r_ros.core.trajectory import Trajectory
 from p2r_ros.inference.predictor import Predictor
 from p2r_ros.messages.k4a import K4ABodySelector
-from p2r_ros.messages.markers import MARKER_ARRAY_TYPE, stamp_from_msg
-from p2r_ros.messages.poses import parse_pose_array
+from p2r_ros.messages.markers import MARKER_ARRAY_TYPE
 from p2r_ros.streaming.errors import RejectedFrameError
 from p2r_ros.streaming.output import LayoutOutput
 from p2r_ros.streaming.params import make_settings, make_source, make_style, make_window
@@ -83,20 +82,13 @@ def _frames(messages: Iterator[BagMessage], topic: str, values: Mapping[str, obj
         if message.topic != topic:
             yield message, None
             continue
-        if selector is None:
-            try:
-                yield message, parse_pose_array(message.raw)
-            except ValueError:
-                stream.reject('malformed')
-                yield message, None
+        if selector is not None:
+            yield message, stream.k4a_frame(selector, message.decode())
             continue
-        picked = selector.select(message.decode())
-        if picked is None:
-            stream.reject('no_body')
+        try:
+            yield message, stream.pose_array_frame(message.raw)
+        except RejectedFrameError:  # counted by the stream, as the node counts it
             yield message, None
-            continue
-        stamp, points = picked
-        yield message, (stamp_from_msg(stamp), selector.world_frame, points)
 
 
 def process_bag(bag: str | Path, topic: str, predictor: Predictor, values: Mapping[str, object],

@@ -36,8 +36,7 @@ from visualization_msgs.msg import MarkerArray
 from p2r_ros.core.layout import Prediction
 from p2r_ros.inference.predictor import Predictor
 from p2r_ros.messages.k4a import K4ABodySelector
-from p2r_ros.messages.markers import MarkerStyle, stamp_from_msg
-from p2r_ros.messages.poses import parse_pose_array
+from p2r_ros.messages.markers import MarkerStyle
 from p2r_ros.messages.topics import DIAGNOSTICS_TOPIC, K4A_TOPIC, LAYOUT_TOPIC, POSES_TOPIC, SAMPLES_TOPIC
 from p2r_ros.ros.process import ros_process
 from p2r_ros.streaming.errors import RejectedFrameError
@@ -157,13 +156,12 @@ class P2RNode(Node):
     # ---- input -------------------------------------------------------------------------------------
     def _on_pose_array(self, raw: bytes) -> None:
         try:
-            stamp_ns, frame_id, points = parse_pose_array(raw)
-        except ValueError as error:
             with self._lock:
-                self.stream.reject('malformed')
-            self.get_logger().warn(f'rejected a pose message: {error}', throttle_duration_sec=5.0)
+                frame = self.stream.pose_array_frame(raw)
+        except RejectedFrameError as rejection:
+            self.get_logger().warn(f'rejected a pose message: {rejection}', throttle_duration_sec=5.0)
             return
-        self._add(stamp_ns, frame_id, points)
+        self._add(*frame)
 
     def _sensor_pose_from_tf(self, msg: MarkerArray) -> list[float] | None:
         """[x, y, z, qx, qy, qz, qw] of the message's frame in world_frame, from TF."""
@@ -185,13 +183,10 @@ class P2RNode(Node):
                 with self._lock:
                     self.stream.reject('no_transform')
                 return
-        picked = self.k4a.select(msg, self.source.num_joints, pose)
-        if picked is None:
-            with self._lock:
-                self.stream.reject('no_body')
-            return
-        stamp, points = picked
-        self._add(stamp_from_msg(stamp), self.k4a.world_frame, points)
+        with self._lock:
+            frame = self.stream.k4a_frame(self.k4a, msg, pose)
+        if frame is not None:
+            self._add(*frame)
 
     def _add(self, stamp_ns: int, frame_id: str, points: np.ndarray) -> None:
         # Under sim time before the first /clock the node clock reads 0: no arrival time yet.

@@ -17,6 +17,9 @@ from p2r_ros.core.layout import Prediction
 from p2r_ros.core.skeleton import JointLayout, get_layout, layout_from_names, to_canonical, to_ros_frame
 from p2r_ros.core.trajectory import MAX_ABS_COORDINATE_M, Trajectory
 from p2r_ros.inference.predictor import Predictor
+from p2r_ros.messages.k4a import K4ABodySelector
+from p2r_ros.messages.markers import stamp_from_msg
+from p2r_ros.messages.poses import parse_pose_array
 from p2r_ros.streaming.errors import RejectedFrameError
 from p2r_ros.streaming.window import Admission, PoseWindow, PushResult
 
@@ -114,6 +117,28 @@ class LayoutStream:
         """Count a message that carried no usable frame (e.g. no tracked body in it)."""
         self.received += 1
         self.rejected[reason] += 1
+
+    def pose_array_frame(self, raw: bytes) -> tuple[int, str, np.ndarray]:
+        """(stamp_ns, frame_id, points) of a serialised PoseArray; a malformed one is counted and
+        raised as a RejectedFrameError ('malformed').
+        """
+        try:
+            return parse_pose_array(raw)
+        except ValueError as error:
+            self.reject('malformed')
+            raise RejectedFrameError('malformed', str(error)) from None
+
+    def k4a_frame(self, selector: K4ABodySelector, msg: object,
+                  sensor_to_world: Sequence[float] | None = None) -> tuple[int, str, np.ndarray] | None:
+        """The followed body of an Azure Kinect MarkerArray as (stamp_ns, world frame, points);
+        None, counted as no_body, when it is not in the message.
+        """
+        picked = selector.select(msg, self.source.num_joints, sensor_to_world)
+        if picked is None:
+            self.reject('no_body')
+            return None
+        stamp, points = picked
+        return stamp_from_msg(stamp), selector.world_frame, points
 
     def add(self, stamp_ns: int, frame_id: str, points: np.ndarray,
             arrival_ns: int | None = None) -> PushResult:
