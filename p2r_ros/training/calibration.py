@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from p2r_ros.training import metrics
 from p2r_ros.training.metrics import GroundTruth, ScoredBoxes, true_positives
 
 
@@ -70,8 +71,7 @@ def box_hits(detections: Sequence[ScoredBoxes], ground_truth: Sequence[GroundTru
     if len(detections) != len(ground_truth):
         raise ValueError(f'{len(detections)} detection samples for {len(ground_truth)} ground-truth samples')
     if class_agnostic:
-        detections = [ScoredBoxes(d.boxes, np.zeros(len(d.boxes), int), d.scores) for d in detections]
-        ground_truth = [GroundTruth(g.boxes, np.zeros(len(g.boxes), int)) for g in ground_truth]
+        detections, ground_truth = metrics.class_agnostic(detections, ground_truth)
     hits = [true_positives(d, g, iou_threshold) for d, g in zip(detections, ground_truth, strict=True)]
     return (np.concatenate([d.scores for d in detections] or [np.zeros(0)]),
             np.concatenate(hits or [np.zeros(0, bool)]))

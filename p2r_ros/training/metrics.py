@@ -230,6 +230,15 @@ def _match(det: ScoredBoxes, ious: np.ndarray, thr: float) -> np.ndarray:
     return tp
 
 
+def class_agnostic(detections: Sequence[ScoredBoxes], ground_truth: Sequence[GroundTruth],
+                   ) -> tuple[list[ScoredBoxes], list[GroundTruth]]:
+    """The same boxes with one class for all: scores whether something is there, whatever it is
+    called (the question a phantom box and a seat rule ask).
+    """
+    return ([ScoredBoxes(d.boxes, np.zeros(len(d.boxes), int), d.scores) for d in detections],
+            [GroundTruth(g.boxes, np.zeros(len(g.boxes), int)) for g in ground_truth])
+
+
 def true_positives(det: ScoredBoxes, gt: GroundTruth, iou_threshold: float) -> np.ndarray:
     """(N,) whether each detection of one sample matches a true box of its class, matched greedily
     in score order as AP matches them: what a calibration table scores each box's confidence by.
