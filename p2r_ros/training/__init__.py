@@ -1,4 +1,6 @@
-"""Datasets, augmentation, the training loop, metrics (AP, MMD, TMD) and evaluation reports."""
+"""Datasets, augmentation, the training loop, metrics (AP, MMD, TMD), evaluation reports, and the
+evaluation tools: calibration, the seat-rule baseline, and scoring anything with `predict`.
+"""
 
 from p2r_ros.core.lazy import lazy_attributes
 
@@ -18,6 +20,11 @@ _MODULES = {
     'average_precision': 'metrics',
     'evaluate': 'metrics',
     'evaluate_checkpoint': 'report',
+    'Reliability': 'calibration',
+    'reliability': 'calibration',
+    'layout_scores': 'compare',
+    'sequence_layouts': 'compare',
+    'SeatRule': 'seat_rule',
     'layout_vs_truth': 'report',
 }
 __all__ = sorted(_MODULES)
