@@ -11,7 +11,6 @@ from typing import Protocol
 
 import numpy as np
 
-from p2r_ros.core.classes import CLASS_INDEX
 from p2r_ros.core.layout import Layout
 from p2r_ros.core.trajectory import Trajectory
 from p2r_ros.training import metrics
@@ -32,9 +31,7 @@ def sequence_layouts(predictor: LayoutPredictor, samples: Sequence[Sample],
     for sample in samples:
         layout = predictor.predict(Trajectory.from_array(sample.joints, fps=sample.fps), threshold=threshold)
         found.append(metrics.ScoredBoxes(*layout.arrays()))
-    truth = [metrics.GroundTruth(s.target_boxes.astype(np.float64),
-                                 np.array([CLASS_INDEX[n] for n in s.target_labels], dtype=np.int64))
-             for s in samples]
+    truth = [metrics.GroundTruth(s.target_boxes.astype(np.float64), s.target_class_ids) for s in samples]
     return found, truth
 
 

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from p2r_ros.core.classes import CLASS_INDEX
 from p2r_ros.core.files import read_versioned_json
 
 FORMAT = 'p2r_ros.dataset'
@@ -54,6 +55,11 @@ class Sample:
     def target_labels(self) -> list[str]:
         """(K,) class names of the targets."""
         return [self.furniture_labels[i] for i in self.target_items]
+
+    @property
+    def target_class_ids(self) -> np.ndarray:
+        """(K,) int64 ids of the targets' classes into p2r_ros.core.classes.CLASSES."""
+        return np.array([CLASS_INDEX[name] for name in self.target_labels], dtype=np.int64)
 
 
 def _concat(parts: list[np.ndarray], dtype: type, tail: tuple[int, ...]) -> np.ndarray:

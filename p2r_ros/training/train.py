@@ -22,7 +22,7 @@ import torch.distributed as dist
 from torch.utils.data import DataLoader, DistributedSampler
 from tqdm import tqdm
 
-from p2r_ros.core.classes import CLASS_INDEX, CLASSES
+from p2r_ros.core.classes import CLASSES
 from p2r_ros.core.files import atomic_output, sha256_file
 from p2r_ros.inference.checkpoint import OPTIMIZER_PREFIX, load_checkpoint, model_tensors, save_checkpoint
 from p2r_ros.model import (
@@ -63,7 +63,7 @@ class ExampleSet(torch.utils.data.Dataset):
 def target_class_sizes(samples: list[Sample], templates: int) -> np.ndarray:
     """class_sizes of the samples' targets: what a run records in its checkpoints for decoding."""
     return class_sizes(np.concatenate([s.target_boxes for s in samples]),
-                       np.array([CLASS_INDEX[n] for s in samples for n in s.target_labels]), templates)
+                       np.concatenate([s.target_class_ids for s in samples]), templates)
 
 
 def checkpoint_meta(preset: str, model_config: P2RNetConfig, train_config: TrainConfig,

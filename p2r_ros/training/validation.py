@@ -12,7 +12,6 @@ from dataclasses import replace
 
 import numpy as np
 
-from p2r_ros.core.classes import CLASS_INDEX
 from p2r_ros.inference.predictor import Predictor
 from p2r_ros.inference.preprocess import model_input, resample_uniform
 from p2r_ros.model import Detections
@@ -97,8 +96,7 @@ def tracker_example(sample: Sample, rate: float, noise_m: float, num_frames: int
     model_joints, mask, offset = model_input(joints, np.ones(joints.shape[:2], dtype=bool), times, num_frames)
     boxes = sample.target_boxes.astype(np.float64)
     boxes[:, :3] -= offset
-    labels = np.array([CLASS_INDEX[name] for name in sample.target_labels], dtype=np.int64)
-    return {'joints': model_joints, 'mask': mask, **pad_ground_truth(boxes, labels)}
+    return {'joints': model_joints, 'mask': mask, **pad_ground_truth(boxes, sample.target_class_ids)}
 
 
 def ml_detections(predictor: Predictor, examples: list[dict[str, np.ndarray]]) -> list[Detections]:
