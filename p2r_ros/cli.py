@@ -10,6 +10,8 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from p2r_ros.synth.behaviour import LATEST, PROFILES
+
 if TYPE_CHECKING:  # the commands import what they need when they run, to start fast
     from p2r_ros.core.layout import Prediction
     from p2r_ros.inference.predictor import Predictor
@@ -19,7 +21,8 @@ def _generate(args: argparse.Namespace) -> None:
     from p2r_ros.synth.dataset import default_options, generate_dataset
 
     options = default_options(args.sequences, rooms=args.rooms, seed=args.seed, fps=args.fps,
-                              rooms_per_house=args.rooms_per_house)
+                              rooms_per_house=args.rooms_per_house,
+                              behaviour_version=args.behaviour)
     manifest = generate_dataset(args.out, options, workers=args.workers, force=args.force,
                                 progress=not args.quiet)
     counts = manifest['counts']
@@ -262,6 +265,10 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument('--rooms-per-house', type=int, default=1,
                      help='rooms of different kinds joined door to door into one floor, walked '
                           'through in one sequence (default 1)')
+    gen.add_argument('--behaviour', type=int, choices=sorted(PROFILES), default=LATEST,
+                     help='behaviour profile: 1 rebuilds the first datasets (every stop an '
+                          'interaction), 2 adds pauses, varied seating and sparse rooms '
+                          f'(default {LATEST}; docs/DATASET.md)')
     gen.add_argument('--force', action='store_true', help='replace a non-empty output directory')
     gen.add_argument('--quiet', action='store_true', help='no progress bar')
     gen.set_defaults(run=_generate)

@@ -23,12 +23,14 @@ def demo_joints_path() -> Path:
 
 @pytest.fixture(scope='session')
 def sample_30hz(tmp_path_factory):
-    """One generated sequence stored at 30 frames per second, as a live source would send it."""
+    """One generated sequence stored at 30 frames per second, as a live source would send it
+    (behaviour profile 1: seven targets, one of them a chair sat on, no pauses)."""
     from p2r_ros.synth.dataset import default_options, generate_dataset
     from p2r_ros.training.data import open_dataset
 
     out = tmp_path_factory.mktemp('gen30') / 'data'
-    generate_dataset(out, default_options(1, rooms=1, seed=11, fps=30.0), workers=1, progress=False)
+    generate_dataset(out, default_options(1, rooms=1, seed=11, fps=30.0, behaviour_version=1),
+                     workers=1, progress=False)
     return open_dataset(out)[0]
 
 

@@ -8,7 +8,7 @@ card); scene holds the types passed between the stages. `p2r generate` runs it.
 from p2r_ros.core.lazy import lazy_attributes
 
 # Bumped whenever a change alters generated data, so that a dataset's manifest says what made it.
-GENERATOR_VERSION = '1.0.0'
+GENERATOR_VERSION = '2.0.0'
 
 _MODULES = {
     'GenerateOptions': 'dataset',

@@ -26,6 +26,8 @@ def card_statistics(manifest: dict) -> dict:
         'targets': targets,
         'classes': {c: manifest['class_histogram'].get(c, 0) for c in CLASSES},
         'interactions': {k: manifest['interaction_histogram'].get(k, 0) for k in INTERACTIONS},
+        'stops': manifest.get('stop_histogram', {}),  # datasets older than it have none
+        'behaviour': manifest.get('behaviour', 1),
         'failed': manifest['counts']['failed_sequences'],
     }
 
@@ -51,16 +53,26 @@ def card_markdown(stats: dict) -> str:
         f'| length in seconds, median [5th-95th pct] | {np.median(seconds):.0f} '
         f'[{np.percentile(seconds, 5):.0f}-{np.percentile(seconds, 95):.0f}] | ~102 (mean) |',
         f'| sequences dropped by the validity checks | {stats["failed"]} | - |',
+        f'| behaviour profile (p2r_ros.synth.behaviour) | {stats["behaviour"]} | 1 |',
+        *([f'| stops that use nothing (pauses), share | {_pause_share(stats["stops"])} | 0 |']
+          if stats['stops'] else []),
         '', '| room kind | rooms |', '|---|---|',
         *[f'| {k} | {v} |' for k, v in stats['room_kinds'].items()],
         '', '| targets per sequence | sequences |', '|---|---|',
-        *[f'| {k} | {int((targets == k).sum())} |' for k in range(1, targets.max(initial=0) + 1)],
+        *[f'| {k} | {int((targets == k).sum())} |' for k in range(targets.max(initial=0) + 1)],
         '', '| class | target instances |', '|---|---|',
         *[f'| {k} | {v} |' for k, v in stats['classes'].items()],
         '', '| interaction | count |', '|---|---|',
         *[f'| {k} | {v} |' for k, v in stats['interactions'].items()],
+        *(['', '| stop | count |', '|---|---|', *[f'| {k} | {v} |' for k, v in stats['stops'].items()]]
+          if stats['stops'] else []),
     ]
     return '\n'.join(lines) + '\n'
+
+
+def _pause_share(stops: dict[str, int]) -> str:
+    total = sum(stops.values())
+    return f'{stops.get("pause", 0) / total:.2f}' if total else '-'
 
 
 def plot_card(stats: dict, out: Path) -> None:
@@ -73,8 +85,8 @@ def plot_card(stats: dict, out: Path) -> None:
     fig, axes = plt.subplots(2, 2, figsize=(12, 8))
     axes[0, 0].hist(stats['frames'] / stats['fps'], bins=30, color='tab:blue')
     axes[0, 0].set(title='sequence length', xlabel='seconds', ylabel='sequences')
-    counts = np.bincount(stats['targets'], minlength=11)[1:]
-    axes[0, 1].bar(np.arange(1, len(counts) + 1), counts, color='tab:orange')
+    counts = np.bincount(stats['targets'], minlength=11)
+    axes[0, 1].bar(np.arange(len(counts)), counts, color='tab:orange')
     axes[0, 1].set(title='objects per sequence', xlabel='targets', ylabel='sequences')
     axes[1, 0].bar(list(stats['classes']), list(stats['classes'].values()), color='tab:green')
     axes[1, 0].set(title='class frequency', ylabel='target instances')

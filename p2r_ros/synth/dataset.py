@@ -19,14 +19,16 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from p2r_ros.core.actions import ACTION_INDEX
 from p2r_ros.core.resources import load_config
 from p2r_ros.synth import GENERATOR_VERSION
+from p2r_ros.synth.behaviour import LATEST, behaviour
 from p2r_ros.synth.house import join_rooms
 from p2r_ros.synth.navigation import Navigator
 from p2r_ros.synth.rooms import generate_room
 from p2r_ros.synth.scene import ROOM_KINDS
 from p2r_ros.synth.sequence import GenerationError, generate_sequence
-from p2r_ros.training.data import FORMAT, FORMAT_VERSION, MANIFEST, SHARD_DIR, write_shard
+from p2r_ros.training.data import FORMAT, FORMAT_VERSION, MANIFEST, SHARD_DIR, Sample, write_shard
 
 MAX_ROOMS_PER_HOUSE = 3  # each join uses up a door of the house; rooms have one or two
 _HOUSE_TRIES = 20
@@ -45,6 +47,7 @@ class GenerateOptions:
     max_targets: int
     max_attempts: int
     rooms_per_house: int = 1  # > 1: each "room" is that many rooms joined door to door
+    behaviour: int = LATEST  # p2r_ros.synth.behaviour profile: 1 rebuilds the first datasets
 
     def room_of(self, sequence_id: int) -> int:
         """Index of the room a sequence is recorded in."""
@@ -52,7 +55,8 @@ class GenerateOptions:
 
 
 def default_options(sequences: int, rooms: int | None = None, seed: int = 0,
-                    fps: float | None = None, rooms_per_house: int = 1) -> GenerateOptions:
+                    fps: float | None = None, rooms_per_house: int = 1,
+                    behaviour_version: int = LATEST) -> GenerateOptions:
     """Options from config/generator.yaml, overridden by the arguments given. In a house of
     several rooms, a sequence has up to max_targets interactions per room.
     """
@@ -62,6 +66,7 @@ def default_options(sequences: int, rooms: int | None = None, seed: int = 0,
     if not 1 <= rooms_per_house <= MAX_ROOMS_PER_HOUSE:
         raise ValueError(f'--rooms-per-house must be between 1 and {MAX_ROOMS_PER_HOUSE}, '
                          f'got {rooms_per_house}')
+    behaviour(behaviour_version)  # a ValueError names the known versions
     rooms = rooms if rooms is not None else math.ceil(sequences / config['sequences_per_room'])
     if not 1 <= rooms <= sequences:
         raise ValueError(f'--rooms must be between 1 and the sequence count {sequences}, got {rooms}')
@@ -73,6 +78,7 @@ def default_options(sequences: int, rooms: int | None = None, seed: int = 0,
         max_targets=int(config['max_targets']) * rooms_per_house,
         max_attempts=int(config['max_attempts']),
         rooms_per_house=rooms_per_house,
+        behaviour=behaviour_version,
     )
 
 
@@ -90,15 +96,16 @@ def room_kind(index: int, rooms_per_house: int = 1) -> str:
 
 
 @lru_cache(maxsize=2)
-def _room_and_navigator(seed: int, index: int, rooms_per_house: int = 1) -> tuple:
+def _room_and_navigator(seed: int, index: int, rooms_per_house: int, version: int) -> tuple:
     rng = np.random.default_rng([seed, 1, index])
     kinds = room_kind(index, rooms_per_house).split('+')
-    room = generate_room(room_id(index), rng, kind=kinds[0])
+    style = behaviour(version)
+    room = generate_room(room_id(index), rng, kind=kinds[0], style=style)
     for k, kind in enumerate(kinds[1:], 1):
         for _ in range(_HOUSE_TRIES):  # another room of the kind when this one fits at no door
             try:
-                room = join_rooms(room, generate_room(f'{room_id(index)}.{k}', rng, kind=kind), rng,
-                                  room_id(index))
+                room = join_rooms(room, generate_room(f'{room_id(index)}.{k}', rng, kind=kind,
+                                                      style=style), rng, room_id(index))
                 break
             except ValueError:
                 continue
@@ -115,12 +122,12 @@ def _generate_shard(task: tuple[GenerateOptions, int, Path]) -> dict:
     samples, failures = [], []
     for sequence_id in range(first, last):
         room, nav = _room_and_navigator(options.seed, options.room_of(sequence_id),
-                                        options.rooms_per_house)
+                                        options.rooms_per_house, options.behaviour)
         rng = np.random.default_rng([options.seed, 2, sequence_id])
         try:
             samples.append(generate_sequence(
                 sequence_id, room, nav, rng, options.internal_fps, options.fps,
-                options.max_targets, options.max_attempts))
+                options.max_targets, options.max_attempts, behaviour(options.behaviour)))
         except GenerationError as error:
             failures.append(str(error))
     name = f'shard_{shard_index:05d}.npz'
@@ -132,8 +139,31 @@ def _generate_shard(task: tuple[GenerateOptions, int, Path]) -> dict:
         'targets': [len(s.target_items) for s in samples],
         'classes': Counter(label for s in samples for label in s.target_labels),
         'interactions': Counter(kind for s in samples for kind in s.target_interactions),
+        'stops': sum((stop_counts(s) for s in samples), Counter()),
         'failures': failures,
     }
+
+
+STOP_KINDS: tuple[str, ...] = ('interaction', 'object', 'pause')
+
+
+def stop_counts(sample: Sample) -> Counter:
+    """How many times the person stops walking, by STOP_KINDS: to use a target ('interaction'),
+    to grab something that is not one ('object': a detour grab), or with nothing ('pause').
+
+    A stop is a run of frames between two walks; the idle start and end of a sequence are not.
+    """
+    walking = np.r_[True, sample.action == ACTION_INDEX['walk'], True]
+    edges = np.flatnonzero(np.diff(walking.astype(np.int8)))
+    counts = Counter(dict.fromkeys(STOP_KINDS, 0))
+    for first, end in zip(edges[::2], edges[1::2], strict=True):
+        if first == 0 or end == len(sample.action):
+            continue
+        used = sample.active_item[first:end]
+        kind = 'interaction' if np.isin(used, sample.target_items).any() else \
+            'object' if (used >= 0).any() else 'pause'
+        counts[kind] += 1
+    return counts
 
 
 def make_splits(options: GenerateOptions, sequence_ids: list[int]) -> dict:
@@ -212,12 +242,14 @@ def _manifest(options: GenerateOptions, shards: list[dict]) -> dict:
     targets = [t for shard in shards for t in shard['targets']]
     classes = sum((shard['classes'] for shard in shards), Counter())
     interactions = sum((shard['interactions'] for shard in shards), Counter())
+    stops = sum((shard['stops'] for shard in shards), Counter())
     failures = [f for shard in shards for f in shard['failures']]
     rooms = sorted({options.room_of(i) for i in ids})
     return {
         'format': FORMAT,
         'format_version': FORMAT_VERSION,
         'generator_version': GENERATOR_VERSION,
+        'behaviour': options.behaviour,
         'seed': options.seed,
         'fps': options.fps,
         'internal_fps': options.internal_fps,
@@ -232,6 +264,7 @@ def _manifest(options: GenerateOptions, shards: list[dict]) -> dict:
         },
         'class_histogram': dict(sorted(classes.items())),
         'interaction_histogram': dict(sorted(interactions.items())),
+        'stop_histogram': {kind: stops[kind] for kind in STOP_KINDS},
         'targets_histogram': {str(k): v for k, v in sorted(Counter(targets).items())},
         'rooms': {room_id(r): room_kind(r, options.rooms_per_house) for r in rooms},
         'sequence_rooms': [room_id(options.room_of(i)) for i in ids],

@@ -27,6 +27,7 @@ STAND_MARGIN = END_CLEARANCE + 0.01  # m, stand points keep this from every foot
 SIT_STEP = (0.22, 0.32)  # m, stand point in front of (or beside) a seat edge, ready to sit
 _CANDIDATES = 48  # stand points tried per interaction
 LOUNGE_DEPTH = 0.65  # m, chairs at least this deep are armchairs, with their lower, deeper seat
+STOOL_DEPTH = 0.45  # m, chairs shallower than this are stools: no backrest, the seat is the top
 
 PLACEMENTS: dict[str, str] = {
     'wall': 'back against a wall, front to the room',
@@ -215,6 +216,28 @@ FURNITURE: dict[str, ClassInfo] = {
                              {'kitchen': (0, 1), 'bathroom': (0, 1), 'office': (0, 1)}),
     }),
 }
+
+def _revised(table: dict[str, ClassInfo], variants: dict[str, dict[str, Variant]]) -> dict[str, ClassInfo]:
+    """The table with some labels' variants replaced or added (same options, same labels)."""
+    return {label: ClassInfo(info.options, {**info.variants, **variants.get(label, {})})
+            for label, info in table.items()}
+
+
+_LOW_BENCH = SizePrior((0.42, 1.1, 0.33), (0.04, 0.15, 0.06))  # 0.21-0.45 m: steps, ottomans
+# Behaviour profile 2's rooms (p2r_ros.synth.behaviour): sofas 1.35-3.55 m long and not always
+# facing a TV, low benches and steps in any room, counter and bar stools (seat 0.6-0.8 m).
+HOUSEHOLD_FURNITURE: dict[str, ClassInfo] = _revised(FURNITURE, {
+    'sofa': {'sofa': Variant(SizePrior((0.9, 2.45, 0.875), (0.05, 0.55, 0.0375)),
+                             'facing:cabinet/tv_stand', {'living_room': (1, 1), 'office': (0, 1),
+                                                         'bedroom': (0, 1)})},
+    'bench': {'foot': Variant(_LOW_BENCH, 'foot:bed', {'bedroom': (0, 1)}),
+              'wall': Variant(_LOW_BENCH, 'wall', _every((0, 1)))},
+    'chair': {'stool': Variant(SizePrior((0.38, 0.38, 0.7), (0.02, 0.02, 0.05)), 'free',
+                               {'kitchen': (0, 3), 'living_room': (0, 1), 'office': (0, 1)})},
+    'cabinet': {'tv_stand': Variant(SizePrior((0.45, 1.6, 0.52), (0.03, 0.2, 0.04)), 'wall',
+                                    {'living_room': (0, 1), 'bedroom': (0, 1)})},
+})
+TABLES: dict[int, dict[str, ClassInfo]] = {1: FURNITURE, 2: HOUSEHOLD_FURNITURE}
 CLUTTER: tuple[str, ...] = tuple(label for label in FURNITURE if label not in CLASSES)
 # Clutter tops that hold small grabbable things (the detour grabs of put-in and put-on).
 GRAB_SURFACES: tuple[str, ...] = ('table', 'coffee_table', 'side_table', 'shelf', 'box')
@@ -243,6 +266,8 @@ def seat_top(label: str, box: np.ndarray) -> float:
     box = _as_box(box)
     height, depth = box[5], box[3]
     if label == 'chair':
+        if depth < STOOL_DEPTH:
+            return float(height)
         if depth >= LOUNGE_DEPTH:
             return _lerp(height, (0.75, 0.95), (0.38, 0.45))
         return _lerp(height, (0.80, 1.00), (0.42, 0.48))
@@ -261,6 +286,8 @@ def _seat_x(label: str, box: np.ndarray) -> float:
     """Local x of a seated pelvis: ~0.15 m forward of the backrest, over a toilet's bowl."""
     half = box[3] / 2.0
     if label == 'chair':
+        if box[3] < STOOL_DEPTH:
+            return 0.0
         back = 0.17 if box[3] >= LOUNGE_DEPTH else 0.06
         return -half + back + 0.15
     if label == 'sofa':
@@ -430,7 +457,7 @@ class _Context:
 
     def pick(self, candidates: np.ndarray, ok: np.ndarray) -> np.ndarray | None:
         """A random standable (and reachable, given a Navigator) candidate among those `ok`, or None."""
-        ok = ok & _standable(self.room, candidates)
+        ok = ok & standable(self.room, candidates)
         if self.nav is not None and ok.any():
             ok[ok] = self.nav.reachable(candidates[ok])
         if not ok.any():
@@ -438,7 +465,7 @@ class _Context:
         return candidates[self.rng.choice(np.flatnonzero(ok))].copy()
 
 
-def _standable(room: Room, xy: np.ndarray) -> np.ndarray:
+def standable(room: Room, xy: np.ndarray) -> np.ndarray:
     """(K,) True where a pelvis fits: inside the room, STAND_MARGIN clear of walls and footprints."""
     outline = np.asarray(room.outline, dtype=np.float64)
     ok = shapely.contains_xy(Polygon(outline), xy[:, 0], xy[:, 1])

@@ -15,6 +15,7 @@ import numpy as np
 from p2r_ros.core.actions import ACTION_INDEX, GRAB, INTERACTIONS
 from p2r_ros.core.geometry import wrap_angle
 from p2r_ros.core.skeleton import JOINT_INDEX
+from p2r_ros.synth.behaviour import VIRTUALHOME, Behaviour
 from p2r_ros.synth.body import Body
 from p2r_ros.synth.gait import (
     SIDE_SIGN,
@@ -33,6 +34,7 @@ from p2r_ros.synth.gait import (
     step_plan,
     walk,
 )
+from p2r_ros.synth.pauses import PAUSE
 from p2r_ros.synth.poses import Controls, rotations, skeleton, trunk
 from p2r_ros.synth.scene import InteractionSpec, Motion
 
@@ -50,14 +52,15 @@ _NOISE = {'yaw': 0.012, 'pitch': 0.01, 'roll': 0.008, 'spine': 0.015, 'head': 0.
 
 def perform(body: Body, start_xy: np.ndarray, start_yaw: float,
             legs: list[tuple[np.ndarray, InteractionSpec]], rng: np.random.Generator,
-            fps: float = 30.0) -> Motion:
+            fps: float = 30.0, style: Behaviour = VIRTUALHOME) -> Motion:
     """Perform `legs` (walk along each path, then do its interaction) starting at rest.
 
     Each path runs from where the person is (start_xy, then the previous spec.stand_xy) to its
     spec.stand_xy. The sequence starts and ends with a few idle seconds and sometimes pauses
     between legs. Each interaction lasts spec.duration_s, transitions included, or the least its
     motion needs if that is longer (about 3.5 s to sit, 5 s to type, 6 s to lie, 2.3 s to reach,
-    5 s to open and close).
+    5 s to open and close). A pause (kind 'idle', p2r_ros.synth.pauses) stands still for its
+    duration. `style` sets how people sit and lie (p2r_ros.synth.behaviour).
     extras['segments'] lists (leg_index, first_frame, end_frame_exclusive) of each interaction.
     Raises ValueError on malformed input.
     """
@@ -75,7 +78,7 @@ def perform(body: Body, start_xy: np.ndarray, start_yaw: float,
         # is where the body enters the object's footprint (onto a seat, up to a counter), and
         # the next walk then starts where its path does.
         approach, stance = _approach(body, stance, spec, rng, fps)
-        act, stance = _interact(body, stance, spec, rng, fps)
+        act, stance = _interact(body, stance, spec, rng, fps, style)
         leave, stance = shuffle(body, stance, np.asarray(spec.stand_xy, dtype=np.float64),
                                 stance.yaw, rng, fps)
         chunks += [replace(c, action=spec.kind, item=spec.item_index)
@@ -104,7 +107,7 @@ def _vector(value: object, size: int, name: str) -> np.ndarray:
 def _check_spec(spec: object, index: int) -> None:
     if not isinstance(spec, InteractionSpec):
         raise ValueError(f'leg {index}: spec must be an InteractionSpec, got {type(spec)}')
-    if spec.kind not in (*INTERACTIONS, GRAB):
+    if spec.kind not in (*INTERACTIONS, GRAB, PAUSE):
         raise ValueError(f'leg {index}: unknown interaction kind {spec.kind!r}')
     if not isinstance(spec.item_index, int | np.integer) or not -1 <= spec.item_index < 2 ** 15:
         raise ValueError(f'leg {index}: item_index must be an int16 index, got '
@@ -266,6 +269,9 @@ def _stand_off(body: Body, rng: np.random.Generator) -> float:
 def _approach(body: Body, stance: Stance, spec: InteractionSpec, rng: np.random.Generator,
               fps: float) -> tuple[list[Chunk], Stance]:
     """Step (and turn) from the end of the walk to where the interaction starts, facing it."""
+    if spec.kind == PAUSE:  # turn on the spot to face wherever the pause faces
+        return shuffle(body, stance, np.asarray(spec.stand_xy, dtype=np.float64), spec.facing_yaw,
+                       rng, fps)
     if spec.kind in ('sit', 'type'):
         center = np.asarray(spec.seat[:2]) + _facing(spec.facing_yaw) * _stand_off(body, rng)
         return shuffle(body, stance, center, spec.facing_yaw, rng, fps)
@@ -294,10 +300,12 @@ def _approach(body: Body, stance: Stance, spec: InteractionSpec, rng: np.random.
 
 
 def _interact(body: Body, stance: Stance, spec: InteractionSpec, rng: np.random.Generator,
-              fps: float) -> tuple[Chunk, Stance]:
+              fps: float, style: Behaviour) -> tuple[Chunk, Stance]:
+    if spec.kind == PAUSE:
+        return replace(_idle(body, stance, spec.duration_s, rng, fps), item=spec.item_index), stance
     if spec.kind in REACH_KINDS:
         return _reach(body, stance, spec, rng, fps)
-    return _seated(body, stance, spec, rng, fps)
+    return _seated(body, stance, spec, rng, fps, style)
 
 
 # --- reaching ------------------------------------------------------------------------------------
@@ -489,15 +497,20 @@ def _bed_edge(spec: InteractionSpec, body: Body) -> tuple[np.ndarray, np.ndarray
 
 
 def _seated_pose(body: Body, center: np.ndarray, yaw: float, height: float,
-                 rng: np.random.Generator) -> dict:
+                 rng: np.random.Generator, style: Behaviour) -> dict:
     """Seated targets with the pelvis at `center`, joint `height` above the floor, facing `yaw`.
 
     The pelvis tilts back, the spine makes up most of it; each knee bends to 90-110 degrees with
     the foot flat on the floor, the thigh sloping as the seat height requires (feet dangle from a
-    seat too high to reach the floor). Hands rest on the thighs.
+    seat too high to reach the floor). Hands rest on the thighs; with style's posture variety the
+    trunk also reclines and the hands rest in the lap, hold a phone at the chest or lie on armrests.
     """
     tilt = -rng.uniform(0.1, 0.25)
     spine = np.array([-tilt + rng.uniform(0.0, 0.15), 0.0, 0.0])  # upright to slouched
+    if style.recline[1] > 0.0:  # reclined: half in the pelvis, half in the spine
+        recline = rng.uniform(*style.recline)
+        tilt -= 0.5 * recline
+        spine[0] -= 0.5 * recline
     root = np.array([*center, height])
     joints, _ = trunk(body, root[None], np.array([yaw]), np.array([tilt]), np.zeros(1),
                       spine[None], np.zeros((1, 2)))
@@ -525,12 +538,26 @@ def _seated_pose(body: Body, center: np.ndarray, yaw: float, height: float,
                    hips[s, 2] - down]
         on_thigh = hips[s, :2] + forward * thigh * np.cos(slope) * rng.uniform(0.45, 0.7)
         hands[s] = [*on_thigh, hips[s, 2] - thigh * np.sin(slope) * 0.55 + 0.08]
+    if style.seated_hands_p[0] < 1.0:
+        hands = _seated_hands(hands, root, forward, normal, rng, style)
     return {'root': root, 'pitch': tilt, 'spine': spine, 'feet': feet, 'hands': hands,
             'dangling': bool((feet[:, 2] > body.ankle_height + 0.01).any())}
 
 
+def _seated_hands(on_thighs: np.ndarray, root: np.ndarray, forward: np.ndarray,
+                  normal: np.ndarray, rng: np.random.Generator, style: Behaviour) -> np.ndarray:
+    """(2, 3) seated wrist targets: on the thighs, in the lap, a phone at the chest, armrests."""
+    where = int(rng.choice(4, p=style.seated_hands_p))
+    if where == 0:
+        return on_thighs
+    ahead, apart, up = ((0.16, 0.07, 0.1), (0.28, 0.05, 0.32), (0.02, 0.3, 0.12))[where - 1]
+    ahead, up = ahead * rng.uniform(0.85, 1.15), up * rng.uniform(0.85, 1.15)
+    return np.stack([np.r_[root[:2] + forward * ahead + normal * side * apart, root[2] + up]
+                     for side in SIDE_SIGN])
+
+
 def _seated(body: Body, stance: Stance, spec: InteractionSpec, rng: np.random.Generator,
-            fps: float) -> tuple[Chunk, Stance]:
+            fps: float, style: Behaviour) -> tuple[Chunk, Stance]:
     """Sit down (trunk leaning forward), do the seated part, stand up (1-1.5 s).
 
     sit holds with fidgets; type moves both wrists onto the desk at spec.contact and types; lie
@@ -543,8 +570,8 @@ def _seated(body: Body, stance: Stance, spec: InteractionSpec, rng: np.random.Ge
     seat = np.asarray(spec.seat, dtype=np.float64)
     sit_xy = _bed_edge(spec, body)[0] if kind == 'lie' else seat[:2] + np.array(
         [[forward[0], -forward[1]], [forward[1], forward[0]]]) @ rng.uniform(-0.02, 0.02, 2)
-    pose = _seated_pose(body, sit_xy, psi, seat[2] + rng.uniform(0.085, 0.115), rng)
-    down_s, up_s = rng.uniform(1.1, 1.6), rng.uniform(1.0, 1.5)
+    pose = _seated_pose(body, sit_xy, psi, seat[2] + rng.uniform(0.085, 0.115), rng, style)
+    down_s, up_s = rng.uniform(*style.sit_down_s), rng.uniform(*style.stand_up_s)
     seated_s = spec.duration_s - down_s - up_s  # what is left for the seated part
     # feet step out once seated, and back before standing, when there is time for it
     feet_s = rng.uniform(0.85, 1.1)
@@ -590,7 +617,7 @@ def _seated(body: Body, stance: Stance, spec: InteractionSpec, rng: np.random.Ge
     if kind == 'type':
         _type(body, c, pose, spec, rng, t, middle_from, middle_to)
     elif kind == 'lie':
-        _lie(body, c, pose, spec, rng, t, middle_from, middle_to, lie_s, rise_s)
+        _lie(body, c, pose, spec, rng, t, middle_from, middle_to, lie_s, rise_s, style)
     else:
         quiet = pulse(t, middle_from, middle_from + 0.5, middle_to - 0.5, middle_to)
         head, flex = _fidget(body, rng, t)
@@ -656,8 +683,10 @@ def _type(body: Body, c: Controls, pose: dict, spec: InteractionSpec, rng: np.ra
 
 
 def _lie(body: Body, c: Controls, pose: dict, spec: InteractionSpec, rng: np.random.Generator,
-         t: np.ndarray, start: float, end: float, lie_s: float, rise_s: float) -> None:
-    """Lie down from sitting on the edge, hold, and sit back up, in place.
+         t: np.ndarray, start: float, end: float, lie_s: float, rise_s: float,
+         style: Behaviour) -> None:
+    """Lie down from sitting on the edge, hold, and sit back up, in place; on the back, or on
+    the side as often as style says (rolled most of the way over, the pelvis a little higher).
 
     The pelvis slides to spec.seat and turns to lie along the bed with the head toward head_xy,
     reclining to supine; legs and hands move in the pelvis frame from their seated places to
@@ -672,6 +701,9 @@ def _lie(body: Body, c: Controls, pose: dict, spec: InteractionSpec, rng: np.ran
              'pitch': -np.pi / 2 + rng.uniform(0.0, 0.1),
              'roll': rng.uniform(-0.15, 0.15), 'spine': np.array([rng.uniform(0.05, 0.2), 0, 0]),
              'head': rng.uniform(0.2, 0.5)}
+    if style.side_lying_p > 0.0 and rng.random() < style.side_lying_p:
+        lying['roll'] = rng.choice([-1.0, 1.0]) * rng.uniform(1.1, 1.4)
+        lying['root'][2] += 0.08
     keys = [start, start + lie_s, end - rise_s, end]
     w = keyframes(t, keys, [0.0, 1.0, 1.0, 0.0])
     frame_sit = rotations(np.array([sit_yaw]), np.array([pose['pitch']]), np.zeros(1))[0]

@@ -1,11 +1,11 @@
 """Furnished rooms the way homes are furnished: a kitchen run along the walls, a bed with its
 nightstands, a desk with its chair and screen, a sofa facing the TV, clutter in the way.
 
-What occurs where, how often, how big, and by which placement rule comes from the one table,
-`furniture.FURNITURE`; this module turns that table into geometry. Every floor-standing footprint
-is inside the outline and overlaps no other; interactable objects keep a use zone in front free of
-other furniture; door openings keep a clear zone; and a finished room keeps only objects a person
-can reach and use from the free space that the doors lead into.
+What occurs where, how often, how big, and by which placement rule comes from one table of
+`furniture.TABLES` (one per behaviour profile); this module turns it into geometry. Every
+floor-standing footprint is inside the outline and overlaps no other; interactable objects keep
+a use zone in front free of other furniture; door openings keep a clear zone; and a finished room
+keeps only objects a person can reach and use from the free space that the doors lead into.
 """
 
 from dataclasses import dataclass, field
@@ -17,10 +17,11 @@ from shapely.geometry import Polygon
 
 from p2r_ros.core.classes import CLASSES
 from p2r_ros.core.geometry import bev_corners, wrap_angle
+from p2r_ros.synth.behaviour import VIRTUALHOME, Behaviour
 from p2r_ros.synth.furniture import (
-    FURNITURE,
     PLACEMENTS,
     SIT_STEP,
+    TABLES,
     Variant,
     interaction_spec,
     options,
@@ -86,8 +87,9 @@ class _Edge:
         self.inward = np.array([-self.along[1], self.along[0]])  # left of a CCW outline
 
 
-def generate_room(room_id: str, rng: np.random.Generator, kind: str | None = None) -> Room:
-    """A random furnished room of `kind` (a random kind when None)."""
+def generate_room(room_id: str, rng: np.random.Generator, kind: str | None = None,
+                  style: Behaviour = VIRTUALHOME) -> Room:
+    """A random furnished room of `kind` (a random kind when None), furnished as `style` says."""
     if not isinstance(room_id, str) or not room_id:
         raise ValueError(f'room_id must be a non-empty string, got {room_id!r}')
     if not isinstance(rng, np.random.Generator):
@@ -100,7 +102,7 @@ def generate_room(room_id: str, rng: np.random.Generator, kind: str | None = Non
         outline = _outline(kind, rng)
         doors = _doors(outline, kind, rng)
         layout = _Layout(outline, doors)
-        _Furnisher(layout, kind, rng).furnish()
+        _Furnisher(layout, kind, rng, style).furnish()
         room, kept = _usable_room(layout, room_id, kind, rng)
         if all(any(_matches(layout.placed[i], ref) for i in kept) for ref in ESSENTIAL[kind]):
             return room
@@ -307,10 +309,10 @@ class _Entry:
 
 
 @cache
-def _entries(kind: str) -> tuple[_Entry, ...]:
-    """The table's variants that occur in this room kind, with their parsed placement."""
+def _entries(kind: str, table: int) -> tuple[_Entry, ...]:
+    """The variants of furniture.TABLES[table] that occur in this room kind, with their placement."""
     found = []
-    for label, info in FURNITURE.items():
+    for label, info in TABLES[table].items():
         for name, variant in info.variants.items():
             if kind in variant.rooms:
                 rule, _, refs = variant.placement.partition(':')
@@ -328,12 +330,17 @@ def _matches(placed: _Placed, ref: str) -> bool:
 class _Furnisher:
     """Fills a layout from the table's entries for one room kind."""
 
-    def __init__(self, layout: _Layout, kind: str, rng: np.random.Generator) -> None:
+    def __init__(self, layout: _Layout, kind: str, rng: np.random.Generator,
+                 style: Behaviour) -> None:
         self.layout, self.kind, self.rng = layout, kind, rng
-        self.entries = _entries(kind)
+        self.entries = _entries(kind, style.version)
+        # A sparse room gets the least of everything: a chair with no desk, a sofa with no TV.
+        self.sparse = style.sparse_room_p > 0.0 and bool(rng.random() < style.sparse_room_p)
 
     def count(self, entry: _Entry) -> int:
         low, high = entry.row.rooms[self.kind]
+        if self.sparse:
+            return low
         return int(self.rng.integers(low, high + 1))
 
     def furnish(self) -> None:

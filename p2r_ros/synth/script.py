@@ -32,8 +32,11 @@ def target_count(max_targets: int, rng: np.random.Generator) -> int:
 
 
 def plan_script(room: Room, nav: Navigator, rng: np.random.Generator,
-                max_targets: int = 10) -> list[InteractionSpec]:
+                max_targets: int = 10, cap: int | None = None) -> list[InteractionSpec]:
     """Ordered interaction specs, detour grabs included, all reachable from the doors' free space.
+
+    cap: at most this many targets (a sequence of a few interactions, or none), whatever
+    max_targets allows; None draws VirtualHome's count alone.
 
     Targets are drawn without replacement, rarer classes in the room favoured (a kitchen's five
     cabinets do not crowd out its fridge); an object that offers no feasible interaction here is
@@ -50,6 +53,10 @@ def plan_script(room: Room, nav: Navigator, rng: np.random.Generator,
     if not candidates:
         return []
     want = min(target_count(max_targets, rng), len(candidates))
+    if cap is not None:
+        want = min(want, cap)
+        if want == 0:
+            return []
     same = Counter(room.items[i].label for i in candidates)
     weights = np.array([1.0 / np.sqrt(same[room.items[i].label]) for i in candidates])
     sources = grab_sources(room)

@@ -4,14 +4,18 @@ The checks here are the generator's contract with the model: a sequence that fai
 thrown away and drawn again, so every stored sequence satisfies all of them.
 """
 
+from dataclasses import replace
+
 import numpy as np
 
 from p2r_ros.core.actions import ACTION_INDEX
 from p2r_ros.core.geometry import distance_to_boxes, points_to_box_frames
 from p2r_ros.core.skeleton import JOINT_INDEX, bone_lengths
+from p2r_ros.synth.behaviour import VIRTUALHOME, Behaviour
 from p2r_ros.synth.body import sample_body
 from p2r_ros.synth.motion import perform
 from p2r_ros.synth.navigation import Navigator
+from p2r_ros.synth.pauses import insert_pauses
 from p2r_ros.synth.scene import InteractionSpec, Motion, Room
 from p2r_ros.synth.script import plan_script
 from p2r_ros.training.data import Sample
@@ -59,9 +63,9 @@ def check_motion(motion: Motion, room: Room, legs: list[tuple[np.ndarray, Intera
 
 
 def _check_interaction(joints: np.ndarray, fps: float, spec: InteractionSpec, room: Room) -> list[str]:
-    box = room.items[spec.item_index].box
     problems = []
     if spec.is_target:
+        box = room.items[spec.item_index].box
         nearest = distance_to_boxes(joints.reshape(-1, 3), box[None]).min(initial=np.inf)
         if nearest > TOUCH_DISTANCE:
             problems.append(f'{spec.kind} target never touched (closest joint {nearest:.2f} m)')
@@ -85,20 +89,24 @@ def generate_sequence(
     store_fps: float,
     max_targets: int,
     max_attempts: int,
+    style: Behaviour = VIRTUALHOME,
 ) -> Sample:
-    """Draw scripts and motions until one passes every check; subsample it to `store_fps`."""
+    """Draw scripts and motions until one passes every check; subsample it to `store_fps`.
+
+    style: who the person is and how they behave (p2r_ros.synth.behaviour).
+    """
     step = round(internal_fps / store_fps)
     if step < 1 or abs(internal_fps / step - store_fps) > 1e-9:
         raise ValueError(f'store fps {store_fps} must divide the internal {internal_fps} fps')
     problems: list[str] = []
     for _ in range(max_attempts):
-        legs = _plan_legs(room, nav, rng, max_targets)
+        legs = _plan_legs(room, nav, rng, max_targets, style)
         if legs is None:
             problems = ['no reachable script']
             continue
         body = sample_body(rng)
         start_yaw = float(rng.uniform(-np.pi, np.pi))
-        motion = perform(body, legs[0][0][0], start_yaw, legs, rng, fps=internal_fps)
+        motion = perform(body, legs[0][0][0], start_yaw, legs, rng, fps=internal_fps, style=style)
         stored = subsample(motion, step)
         # Checked at both rates: speeds need the full rate, and a touch or a sit must survive
         # into the frames that are actually stored.
@@ -116,9 +124,14 @@ def subsample(motion: Motion, step: int) -> Motion:
 
 
 def _plan_legs(
-    room: Room, nav: Navigator, rng: np.random.Generator, max_targets: int,
+    room: Room, nav: Navigator, rng: np.random.Generator, max_targets: int, style: Behaviour,
 ) -> list[tuple[np.ndarray, InteractionSpec]] | None:
-    specs = plan_script(room, nav, rng, max_targets=max_targets)
+    specs = plan_script(room, nav, rng, max_targets=max_targets,
+                        cap=style.target_cap(max_targets, rng))
+    if style.has_pauses:
+        specs = [replace(spec, duration_s=style.redraw_duration(spec.kind, spec.duration_s, rng))
+                 if spec.is_target else spec for spec in specs]
+        specs = insert_pauses(specs, room, nav, style, rng)
     if not specs:
         return None
     position = nav.random_free_point(rng)

@@ -15,13 +15,15 @@ from p2r_ros.synth.dataset import default_options, generate_dataset
 from p2r_ros.training.data import open_dataset, read_manifest
 
 SEQUENCES, ROOMS = 15, 5
+# Profile 1 (every stop an interaction), whose contract these tests state; profile 2 has its own.
+OPTIONS = {'rooms': ROOMS, 'seed': 7, 'behaviour_version': 1}
 FEET = [JOINT_INDEX[n] for n in ('left_ankle', 'right_ankle', 'left_foot', 'right_foot')]
 
 
 @pytest.fixture(scope='module')
 def dataset_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp('gen') / 'data'
-    generate_dataset(out, default_options(SEQUENCES, rooms=ROOMS, seed=7), workers=1, progress=False)
+    generate_dataset(out, default_options(SEQUENCES, **OPTIONS), workers=1, progress=False)
     return out
 
 
@@ -85,7 +87,7 @@ def test_every_stored_sequence_is_physically_valid(dataset_dir):
 
 def test_same_seed_same_bytes_whatever_the_worker_count(dataset_dir, tmp_path):
     again = tmp_path / 'again'
-    generate_dataset(again, default_options(SEQUENCES, rooms=ROOMS, seed=7), workers=2, progress=False)
+    generate_dataset(again, default_options(SEQUENCES, **OPTIONS), workers=2, progress=False)
     files = sorted(p.relative_to(dataset_dir) for p in dataset_dir.rglob('*') if p.is_file()
                    and p.name not in ('card.md', 'card.png'))
     assert files == sorted(p.relative_to(again) for p in again.rglob('*') if p.is_file())

@@ -1,0 +1,96 @@
+"""How the generator's people behave and how their rooms are furnished, one profile per version.
+
+Profile 1 is the VirtualHome recipe the first datasets followed: every stop is an interaction,
+7.86 targets per sequence, short upright sits, brief lying, and every room furnished by the same
+count ranges. Real people are not like that (docs/DATASET.md, "Behaviour"), and a model trained on
+it reports furniture at every pause, so profile 2 adds what homes are mostly made of: sequences
+with no, one, a few or many interactions, pauses with no object (standing, phone in hand,
+turning on the spot, picking something off the floor, sitting or lying on the floor), seats held
+for seconds to minutes with reclined trunks and hands anywhere, slower sit-to-stand, lying on the
+side, and rooms from sparse to full with stools, low benches and long sofas. The figures are
+those of docs/DATASET.md's sources (design/GENERATOR_FACTS.md).
+
+Profile 1 stays exactly reproducible: its code paths draw the same random numbers as before
+profile 2 existed, so `--behaviour 1` rebuilds an old dataset byte for byte.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+# What a non-interaction stop is (p2r_ros.synth.pauses): standing, facing anywhere (turning on the
+# spot, looking around, a phone in the hand), picking something off the floor, sitting or lying
+# on it.
+PAUSE_KINDS: tuple[str, ...] = ('stand', 'floor_pick', 'floor_sit', 'floor_lie')
+
+
+@dataclass(frozen=True)
+class Behaviour:
+    """The knobs one generator profile turns; see the module docstring for the two profiles."""
+
+    version: int
+    # Probabilities of a sequence's interaction count being 0, 1, 2-3 or the VirtualHome count.
+    target_mix: tuple[float, float, float, float]
+    pause_rate: float  # mean non-interaction stops per interaction (Poisson)
+    pause_weights: tuple[float, ...]  # over PAUSE_KINDS
+    pause_s: tuple[float, float]  # duration of a standing pause, log-uniform
+    seated_s: dict[str, tuple[float, float]]  # interaction durations redrawn log-uniform, by kind
+    sit_down_s: tuple[float, float]
+    stand_up_s: tuple[float, float]
+    recline: tuple[float, float]  # rad, extra trunk lean back when seated (0-30 degrees)
+    side_lying_p: float  # share of lying on the side rather than the back
+    seated_hands_p: tuple[float, float, float, float]  # thighs, lap, phone at the chest, armrests
+    sparse_room_p: float  # share of rooms that get only the least of every optional object
+
+    @property
+    def has_pauses(self) -> bool:
+        """Whether sequences stop where there is nothing to use."""
+        return self.pause_rate > 0.0
+
+    def target_cap(self, max_targets: int, rng: np.random.Generator) -> int | None:
+        """The most interactions this sequence may have, or None for the VirtualHome count."""
+        if self.target_mix[-1] == 1.0:  # always the VirtualHome count: nothing to draw
+            return None
+        band = int(rng.choice(4, p=self.target_mix))
+        return (0, 1, int(rng.integers(2, 4)), None)[band]
+
+    def pause_count(self, interactions: int, rng: np.random.Generator) -> int:
+        """Non-interaction stops in a sequence; at least one when nothing is used at all."""
+        count = int(rng.poisson(self.pause_rate * max(interactions, 1)))
+        return max(count, 1) if interactions == 0 else count
+
+    def pause_kind(self, rng: np.random.Generator) -> str:
+        """One of PAUSE_KINDS."""
+        return PAUSE_KINDS[int(rng.choice(len(PAUSE_KINDS), p=self.pause_weights))]
+
+    def redraw_duration(self, kind: str, duration_s: float, rng: np.random.Generator) -> float:
+        """A seated or lying interaction held from seconds to minutes (log-uniform)."""
+        if kind not in self.seated_s:
+            return duration_s
+        low, high = self.seated_s[kind]
+        return float(np.exp(rng.uniform(np.log(low), np.log(high))))
+
+
+VIRTUALHOME = Behaviour(
+    version=1, target_mix=(0.0, 0.0, 0.0, 1.0), pause_rate=0.0, pause_weights=(1.0, 0, 0, 0),
+    pause_s=(1.0, 1.0), seated_s={}, sit_down_s=(1.1, 1.6), stand_up_s=(1.0, 1.5),
+    recline=(0.0, 0.0), side_lying_p=0.0, seated_hands_p=(1.0, 0.0, 0.0, 0.0),
+    sparse_room_p=0.0)
+
+HOUSEHOLD = Behaviour(
+    version=2, target_mix=(0.12, 0.25, 0.25, 0.38), pause_rate=1.2,
+    pause_weights=(0.55, 0.2, 0.12, 0.13), pause_s=(2.0, 40.0),
+    seated_s={'sit': (3.0, 75.0), 'lie': (8.0, 75.0), 'type': (5.0, 60.0)},
+    sit_down_s=(1.0, 2.5), stand_up_s=(1.0, 2.5), recline=(0.0, 0.52), side_lying_p=0.4,
+    seated_hands_p=(0.4, 0.25, 0.2, 0.15), sparse_room_p=0.35)
+
+PROFILES: dict[int, Behaviour] = {b.version: b for b in (VIRTUALHOME, HOUSEHOLD)}
+LATEST = max(PROFILES)
+
+
+def behaviour(version: int) -> Behaviour:
+    """The profile of a generator behaviour version; a ValueError names the known ones."""
+    if version not in PROFILES:
+        raise ValueError(f'unknown behaviour version {version!r}; known: '
+                         f'{", ".join(map(str, PROFILES))}')
+    return PROFILES[version]

@@ -1,0 +1,98 @@
+"""Stops that use no object: most of the stops people make at home (docs/DATASET.md, "Behaviour").
+
+A pause is an InteractionSpec with item_index -1 and is_target False, so the motion stage performs
+it like any interaction and no box is ever made of it:
+- stand: 'idle' at a free spot, facing anywhere (turning on the spot to get there), with the
+  idle's weight shifts, head turns and held arm poses (a phone in the hand);
+- floor_pick: a 'grab' at a point on the floor in front of the feet (a squat or a stoop);
+- floor_sit / floor_lie: 'sit' or 'lie' with the seat on the floor, in a spot where the whole body
+  clears the furniture and the walls.
+"""
+
+import numpy as np
+
+from p2r_ros.core.actions import GRAB
+from p2r_ros.synth.behaviour import Behaviour
+from p2r_ros.synth.furniture import standable
+from p2r_ros.synth.navigation import Navigator
+from p2r_ros.synth.scene import InteractionSpec, Room
+
+PAUSE = 'idle'  # the action and spec kind of a stand-still pause
+_TRIES = 24
+_FLOOR_PICK_S = (2.0, 5.0)
+_FLOOR_SIT_S = (6.0, 40.0)
+_BODY_EXTENT = (-1.05, 0.8)  # m along a lying body from its pelvis: feet to the top of the head
+_SIT_ASIDE = 0.55  # m from a floor-lying pelvis to where the person stands before sitting down
+
+
+def pause_spec(room: Room, nav: Navigator, kind: str, style: Behaviour,
+               rng: np.random.Generator) -> InteractionSpec | None:
+    """One pause of `kind` (behaviour.PAUSE_KINDS) somewhere reachable, or None where none fits."""
+    for _ in range(_TRIES):
+        spot = nav.random_free_point(rng)
+        yaw = float(rng.uniform(-np.pi, np.pi))
+        facing = np.array([np.cos(yaw), np.sin(yaw)])
+        if kind == 'stand':
+            low, high = style.pause_s
+            duration = float(np.exp(rng.uniform(np.log(low), np.log(high))))
+            return _spec(PAUSE, spot, yaw, np.r_[spot, 1.0], duration)
+        if kind == 'floor_pick':
+            contact = np.r_[spot + facing * rng.uniform(0.35, 0.5), rng.uniform(0.02, 0.1)]
+            if _clear(room, contact[None, :2]):
+                return _spec(GRAB, spot, yaw, contact, rng.uniform(*_FLOOR_PICK_S))
+        elif kind == 'floor_sit':
+            seat = spot + facing * 0.3  # the pelvis goes back from the feet onto the floor
+            legs = seat - facing * np.linspace(0.0, 0.9, 6)[:, None]  # legs out in front
+            if _clear(room, np.vstack([seat[None], legs])) and nav.reachable(seat - facing * 0.3):
+                stand = seat - facing * 0.3
+                return _spec('sit', stand, yaw + np.pi, np.r_[seat, 0.0],
+                             rng.uniform(*_FLOOR_SIT_S), seat=np.r_[seat, 0.0])
+        elif kind == 'floor_lie':
+            body = spot + facing * np.linspace(*_BODY_EXTENT, 8)[:, None]
+            side = np.array([-facing[1], facing[0]]) * rng.choice([-1.0, 1.0])
+            stand = spot + side * _SIT_ASIDE
+            if _clear(room, body) and nav.reachable(stand) and _clear(room, stand[None]):
+                low, high = style.seated_s.get('lie', (8.0, 60.0))
+                duration = float(np.exp(rng.uniform(np.log(low), np.log(high))))
+                return _spec('lie', stand, yaw, np.r_[spot, 0.0], duration,
+                             seat=np.r_[spot, 0.0], head=spot + facing * 0.6)
+        else:
+            raise ValueError(f'unknown pause kind {kind!r}')
+    return None
+
+
+def insert_pauses(specs: list[InteractionSpec], room: Room, nav: Navigator, style: Behaviour,
+                  rng: np.random.Generator) -> list[InteractionSpec]:
+    """The script with style.pause_count pauses placed between its interactions.
+
+    A pause never separates a detour grab from the put-in or put-on it is carried to.
+    """
+    interactions = sum(spec.is_target for spec in specs)
+    count = style.pause_count(interactions, rng)
+    gaps = [i for i in range(len(specs) + 1) if i == 0 or not _is_detour(specs[i - 1])]
+    out = list(specs)
+    for _ in range(count):
+        pause = pause_spec(room, nav, style.pause_kind(rng), style, rng)
+        if pause is None:
+            continue
+        at = int(rng.choice(gaps))
+        out.insert(at, pause)
+        gaps = [g + (g >= at) for g in gaps] + [at]
+    return out
+
+
+def _is_detour(spec: InteractionSpec) -> bool:
+    """A grab of something to carry to the next interaction (not a pause's floor pick)."""
+    return spec.kind == GRAB and spec.item_index >= 0
+
+
+def _clear(room: Room, points: np.ndarray) -> bool:
+    return bool(standable(room, np.asarray(points, dtype=np.float64)).all())
+
+
+def _spec(kind: str, stand: np.ndarray, yaw: float, contact: np.ndarray, duration: float,
+          seat: np.ndarray | None = None, head: np.ndarray | None = None) -> InteractionSpec:
+    return InteractionSpec(item_index=-1, kind=kind, is_target=False,
+                           stand_xy=np.asarray(stand, dtype=np.float64), facing_yaw=yaw,
+                           contact=np.asarray(contact, dtype=np.float64), seat=seat, head_xy=head,
+                           duration_s=float(duration))

@@ -1,0 +1,124 @@
+"""Behaviour profiles: profile 2's pauses, seating and rooms, and profile 1 left as it was."""
+
+from collections import Counter
+
+import numpy as np
+import pytest
+
+from p2r_ros.core.actions import ACTION_INDEX
+from p2r_ros.core.skeleton import JOINT_INDEX
+from p2r_ros.synth.behaviour import HOUSEHOLD, LATEST, VIRTUALHOME, behaviour
+from p2r_ros.synth.dataset import default_options, generate_dataset, stop_counts
+from p2r_ros.synth.furniture import STOOL_DEPTH, seat_top
+from p2r_ros.synth.navigation import Navigator
+from p2r_ros.synth.pauses import pause_spec
+from p2r_ros.synth.rooms import generate_room
+from p2r_ros.synth.scene import ROOM_KINDS
+from p2r_ros.training.data import open_dataset
+
+PELVIS = JOINT_INDEX['pelvis']
+
+
+@pytest.fixture(scope='module')
+def household(tmp_path_factory):
+    out = tmp_path_factory.mktemp('household') / 'data'
+    manifest = generate_dataset(out, default_options(40, rooms=10, seed=21), workers=1,
+                                progress=False)
+    return manifest, list(open_dataset(out))
+
+
+def test_the_latest_profile_is_the_default_and_unknown_ones_are_refused():
+    assert LATEST == 2 and default_options(1).behaviour == 2
+    assert behaviour(1) is VIRTUALHOME and behaviour(2) is HOUSEHOLD
+    with pytest.raises(ValueError, match='unknown behaviour version 3; known: 1, 2'):
+        default_options(1, behaviour_version=3)
+
+
+def test_a_third_of_the_stops_use_nothing(household):
+    manifest, samples = household
+    stops = sum((stop_counts(s) for s in samples), Counter())
+    assert manifest['stop_histogram'] == dict(stops)
+    assert manifest['behaviour'] == 2
+    assert stops['pause'] >= (stops['interaction'] + stops['object'] + stops['pause']) / 3
+
+
+def test_sequences_hold_none_one_a_few_or_many_interactions(household):
+    _, samples = household
+    counts = np.array([len(s.target_items) for s in samples])
+    assert (counts == 0).any() and (counts == 1).any()
+    assert ((counts >= 2) & (counts <= 3)).any() and (counts >= 5).any()
+    for sample in samples[:10]:  # a sequence with no target has no frame that uses one
+        if len(sample.target_items) == 0:
+            assert not np.isin(sample.active_item, sample.target_items).any()
+
+
+def test_pauses_on_the_floor_bring_the_pelvis_low_with_nothing_used(household):
+    _, samples = household
+    low_and_free = [((s.joints[:, PELVIS, 2] < 0.3) & (s.active_item < 0)).sum() for s in samples]
+    assert sum(n > 0 for n in low_and_free) >= 3
+
+
+def test_seats_are_held_from_seconds_to_minutes(household):
+    _, samples = household
+    sit = ACTION_INDEX['sit']
+    longest = []
+    for s in samples:
+        runs = np.diff(np.flatnonzero(np.diff(np.r_[0, s.action == sit, 0].astype(int))))[::2]
+        longest.extend((runs / s.fps).tolist())
+    assert min(longest) < 8.0 and max(longest) > 30.0
+
+
+def test_rooms_have_stools_low_benches_long_sofas_and_sparse_furnishing():
+    heights, sofas, stools, counts = [], [], 0, []
+    for i in range(40):
+        kind = ROOM_KINDS[i % len(ROOM_KINDS)]
+        room = generate_room(f'r{i}', np.random.default_rng([3, i]), kind, style=HOUSEHOLD)
+        counts.append((kind, len(room.items)))
+        for item in room.items:
+            if item.label == 'chair' and item.box[3] < STOOL_DEPTH:
+                stools += 1
+                assert seat_top('chair', item.box) == pytest.approx(item.box[5])
+                assert 0.6 <= item.box[5] <= 0.8
+            if item.label == 'bench':
+                heights.append(seat_top('bench', item.box))
+            if item.label == 'sofa':
+                sofas.append(item.box[4])
+    assert stools >= 2
+    assert min(heights) < 0.35 and max(heights) <= 0.45 + 1e-9
+    assert min(sofas) < 2.0 and max(sofas) > 2.7
+    by_kind = {k: [n for kk, n in counts if kk == k] for k in ROOM_KINDS}
+    assert all(max(v) - min(v) >= 3 for v in by_kind.values())  # sparse and full rooms
+
+
+def test_a_floor_lie_clears_every_footprint():
+    room = generate_room('bed', np.random.default_rng(5), 'bedroom', style=HOUSEHOLD)
+    nav = Navigator(room)
+    rng = np.random.default_rng(2)
+    for _ in range(10):
+        spec = pause_spec(room, nav, 'floor_lie', HOUSEHOLD, rng)
+        if spec is None:
+            continue
+        assert spec.item_index == -1 and not spec.is_target and spec.seat[2] == 0.0
+        head = np.asarray(spec.head_xy)
+        body = spec.seat[:2] + (head - spec.seat[:2])[None] / 0.6 * np.linspace(-1.05, 0.8, 9)[:, None]
+        assert nav.reachable(spec.stand_xy)
+        for box in room.boxes():
+            local = body - box[:2]
+            c, s = np.cos(box[6]), np.sin(box[6])
+            x, y = (local @ np.array([[c, -s], [s, c]])).T
+            assert not ((np.abs(x) < box[3] / 2) & (np.abs(y) < box[4] / 2)).any()
+
+
+def test_profile_1_draws_no_pause_and_no_profile_2_furniture():
+    room = generate_room('k', np.random.default_rng(9), 'kitchen', style=VIRTUALHOME)
+    assert not any(i.label == 'chair' and i.box[3] < STOOL_DEPTH for i in room.items)
+    assert VIRTUALHOME.target_cap(10, np.random.default_rng(0)) is None
+    assert not VIRTUALHOME.has_pauses
+
+
+def test_profile_2_datasets_are_the_same_bytes_for_any_worker_count(tmp_path):
+    options = default_options(4, rooms=2, seed=8)
+    generate_dataset(tmp_path / 'one', options, workers=1, progress=False)
+    generate_dataset(tmp_path / 'two', options, workers=2, progress=False)
+    shard = 'shards/shard_00000.npz'
+    assert (tmp_path / 'one' / shard).read_bytes() == (tmp_path / 'two' / shard).read_bytes()
