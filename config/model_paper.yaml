@@ -20,6 +20,7 @@ model:
   num_draws: 100            # N_s: draws averaged into one sampled hypothesis (the top of the
                             # paper's 1-100; fewer left every hypothesis worse than the ML layout)
   scene_context: false      # as the paper: proposals see only their votes
+  interaction_head: false   # as the paper: no per-frame interaction head, no evidence gate
 train:
   batch_size: 8
   lr: 1.0e-3
@@ -40,6 +41,7 @@ loss:
   negative_weight: 0.1
   positive_weight: 0.9
   interaction_votes: true   # a seed in an interaction votes for its object, not the nearest box
+  interaction_weight: 0.0   # no interaction head to train
   class_balance: 0.5        # class weights (count / mean)^-0.5: rare classes count more
 decode:
   min_size: 0.01            # m
@@ -49,5 +51,6 @@ decode:
   size_templates: 3         # typical sizes per class, k-means of the training targets' log sizes
   size_prior: 0.85          # a box's log size: 0.85 the nearest of its class's, 0.15 its own
   floor_gap: 1.0            # m: a floor-class box with its bottom this near the floor stands on it
+  interaction_gate: false   # objectness alone scores a box
   publish_threshold: 0.5    # objectness of published layouts (t_o)
   eval_threshold: 0.05      # objectness of evaluated detections

@@ -24,6 +24,7 @@ model:
   num_draws: 100            # N_s: draws averaged into one sampled hypothesis (the top of the
                             # paper's 1-100; fewer left every hypothesis worse than the ML layout)
   scene_context: true       # whole-window features added to each proposal's (not in the paper)
+  interaction_head: true    # per-frame "in an interaction" logits, the evidence behind a box
 train:
   # One epoch of 2000 training sequences is 250 steps, ~70 s on 2 cores: 60 epochs is ~1.2 h of
   # steps, ~1.5 h with data loading and validation. Scale epochs with the dataset size.
@@ -46,6 +47,7 @@ loss:
   negative_weight: 0.1
   positive_weight: 0.9
   interaction_votes: true   # a seed in an interaction votes for its object, not the nearest box
+  interaction_weight: 2.0   # per-frame interaction head, binary cross-entropy
   class_balance: 0.5        # class weights (count / mean)^-0.5: rare classes count more
 decode:
   min_size: 0.01            # m
@@ -55,5 +57,6 @@ decode:
   size_templates: 3         # typical sizes per class, k-means of the training targets' log sizes
   size_prior: 0.85          # a box's log size: 0.85 the nearest of its class's, 0.15 its own
   floor_gap: 1.0            # m: a floor-class box with its bottom this near the floor stands on it
+  interaction_gate: true    # a box's score is objectness x the evidence of an interaction
   publish_threshold: 0.5    # objectness of published layouts (t_o)
   eval_threshold: 0.05      # objectness of evaluated detections

@@ -59,6 +59,17 @@ def _scene_context(meta: dict) -> None:
         meta['model'].setdefault('scene_context', False)
 
 
+def _interaction_head(meta: dict) -> None:
+    """model.interaction_head, absent from checkpoints trained before the evidence head: False,
+    and with it no interaction loss and no gate (there is no evidence to gate by).
+    """
+    if isinstance(meta.get('model'), dict) and 'interaction_head' not in meta['model']:
+        meta['model']['interaction_head'] = False
+        for section, key in (('loss', 'interaction_weight'), ('decode', 'interaction_gate')):
+            if isinstance(meta.get(section), dict):
+                meta[section].setdefault(key, 0.0 if section == 'loss' else False)
+
+
 def _decode_settings(meta: dict) -> None:
     """decode.*, a decoding setting newer than the checkpoint (floor_gap, for one): the value of
     the checkpoint's preset. Decoding is post-processing, not learned, so the preset's value is
@@ -71,7 +82,7 @@ def _decode_settings(meta: dict) -> None:
 
 # In the order the fields were added; each fills only what a checkpoint lacks, so an upgraded or
 # current checkpoint passes through unchanged.
-UPGRADES: tuple[Callable[[dict], None], ...] = (_scene_context, _decode_settings)
+UPGRADES: tuple[Callable[[dict], None], ...] = (_scene_context, _interaction_head, _decode_settings)
 
 
 def upgrade_meta(meta: dict) -> dict:

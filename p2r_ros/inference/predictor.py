@@ -132,7 +132,8 @@ class Predictor:
             if n > 0:  # the hypotheses go through decoding as one batch, n rows of the same window
                 # Only proposals that can pass the threshold are drawn (the draws are a fifth of a
                 # window's time); the others could never become boxes.
-                wanted = passing_objectness(enc.objectness_logits, self.decode_config, threshold=threshold)
+                wanted = passing_objectness(enc.objectness_logits, enc.evidence_logits,
+                                            self.decode_config, threshold=threshold)
                 hypotheses = BoxOutputs.concat(self.network.decode_samples(enc, n, seed, wanted))
                 samples = self._layouts(hypotheses, enc, offset, traj, threshold)
         return Prediction(ml=ml, samples=tuple(samples))

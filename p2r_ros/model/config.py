@@ -101,6 +101,7 @@ class P2RNetConfig(PresetSection):
     num_modes: int
     num_draws: int
     scene_context: bool  # proposals also see the whole window's pooled features (not in the paper)
+    interaction_head: bool  # a per-frame interaction head, for the evidence gate (not in the paper)
 
     def __post_init__(self) -> None:
         """Reject sizes the network cannot be built with, naming the field."""

@@ -49,6 +49,7 @@ class DecodeConfig(PresetSection):
     size_templates: int  # typical sizes per class that training records (class_sizes)
     size_prior: float  # weight of the nearest of them in a box's log size, in [0, 1]
     floor_gap: float  # m, set_on_floor's reach; 0 leaves every box where the network put it
+    interaction_gate: bool  # objectness times the proposal's interaction evidence (evidence.py)
     publish_threshold: float
     eval_threshold: float
 
@@ -210,12 +211,25 @@ def set_on_floor(boxes: np.ndarray, labels: np.ndarray, gap: float) -> np.ndarra
     return out
 
 
-def passing_objectness(objectness_logits: torch.Tensor, config: DecodeConfig,
-                       mode: str = 'publish', threshold: float | None = None) -> torch.Tensor:
+def box_objectness(objectness_logits: torch.Tensor, evidence_logits: torch.Tensor,
+                   config: DecodeConfig) -> np.ndarray:
+    """(B, S) the objectness decoding scores boxes by: the network's, times the proposal's
+    interaction evidence when config.interaction_gate (a box needs a frame that uses it).
+    """
+    p_obj = _objectness(objectness_logits)
+    if config.interaction_gate:
+        p_obj = p_obj * torch.sigmoid(evidence_logits.detach().float()).cpu().numpy()
+    return p_obj
+
+
+def passing_objectness(objectness_logits: torch.Tensor, evidence_logits: torch.Tensor,
+                       config: DecodeConfig, mode: str = 'publish',
+                       threshold: float | None = None) -> torch.Tensor:
     """(B, S) bool: the proposals whose objectness passes decode_boxes' threshold for the same
     arguments (the same computation, so the same decision): the only ones whose boxes it can emit.
     """
-    passing = _objectness(objectness_logits) > _threshold(config, mode, threshold)
+    passing = box_objectness(objectness_logits, evidence_logits, config) \
+        > _threshold(config, mode, threshold)
     return torch.from_numpy(passing).to(objectness_logits.device)
 
 
@@ -238,7 +252,7 @@ def decode_boxes(out: BoxOutputs, root: torch.Tensor, config: DecodeConfig,
         raise ValueError(f'root must be a tensor of shape ({b}, T, 3), got '
                          f'{tuple(getattr(root, "shape", ()))}')
     center, log_size, heading = _numpy(out.center), _numpy(out.log_size), _numpy(out.heading)
-    p_obj = _objectness(out.objectness_logits)
+    p_obj = box_objectness(out.objectness_logits, out.evidence_logits, config)
     p_cls = _softmax(_numpy(out.class_logits))
     labels = out.labels.detach().cpu().numpy().astype(np.int64)
     roots = _numpy(root)

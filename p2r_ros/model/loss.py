@@ -18,7 +18,8 @@ from p2r_ros.core.classes import NUM_CLASSES
 from p2r_ros.model.config import PresetSection
 from p2r_ros.model.p2rnet import BoxOutputs, Encoding
 
-LOSS_TERMS: tuple[str, ...] = ('vote', 'objectness', 'center', 'size', 'heading', 'class')
+LOSS_TERMS: tuple[str, ...] = ('vote', 'objectness', 'center', 'size', 'heading', 'class',
+                               'interaction')
 # Logged beside the terms, never trained on (detached).
 DIAGNOSTICS: tuple[str, ...] = ('positive_ratio', 'negative_ratio', 'objectness_accuracy')
 _PADDING_BOX = (0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 0.0)
@@ -36,6 +37,7 @@ class LossConfig(PresetSection):
     size_weight: float
     heading_weight: float
     class_weight: float
+    interaction_weight: float  # per-frame interaction head (model.interaction_head)
     vote_distance: float  # t_d: a seed votes only for objects this close to its skeleton
     near_threshold: float  # proposal within this of a GT centre: positive
     far_threshold: float  # beyond this: negative; in between: ignored
@@ -47,8 +49,8 @@ class LossConfig(PresetSection):
     def __post_init__(self) -> None:
         """Reject negative weights and thresholds out of order, naming the field."""
         for name in ('vote_weight', 'objectness_weight', 'center_weight', 'size_weight',
-                     'heading_weight', 'class_weight', 'negative_weight', 'positive_weight',
-                     'class_balance'):
+                     'heading_weight', 'class_weight', 'interaction_weight', 'negative_weight',
+                     'positive_weight', 'class_balance'):
             if getattr(self, name) < 0.0:
                 raise ValueError(f'LossConfig.{name} must be >= 0, got {getattr(self, name)}')
         if self.vote_distance <= 0.0:
@@ -190,6 +192,9 @@ def compute_loss(enc: Encoding, out: BoxOutputs, gt_boxes: torch.Tensor,
     interaction (B, T): per input frame, the GT row being interacted with or -1 (make_example's
     'interaction'); with it, those frames' seeds vote for that object (vote_targets).
     label_weights (NUM_CLASSES,): class_weights for the classification term.
+    The interaction term is the per-frame binary cross-entropy of Encoding.interaction_logits
+    against "this frame uses a ground-truth object" (interaction >= 0); 0 without the head
+    (infinite logits) or without interaction labels.
 
     Every term is a mean over the batch's relevant items (seeds with a target, labelled
     proposals, positives, real GT boxes), 0 when there are none, so a batch without any GT
@@ -240,8 +245,14 @@ def compute_loss(enc: Encoding, out: BoxOutputs, gt_boxes: torch.Tensor,
                                .flatten(), weight=label_weights, reduction='none').view(positive.shape)
     classification = _masked_mean(class_ce, positive)
 
+    frame_logits = enc.interaction_logits
+    if interaction is None or not torch.isfinite(frame_logits).all():
+        interacting = frame_logits.new_zeros(())
+    else:
+        interacting = F.binary_cross_entropy_with_logits(
+            frame_logits, (interaction >= 0).to(frame_logits.dtype))
     terms = {'vote': vote, 'objectness': objectness, 'center': center, 'size': size,
-             'heading': heading, 'class': classification}
+             'heading': heading, 'class': classification, 'interaction': interacting}
     result = dict(terms)
     result['total'] = sum(config.weight(name) * value for name, value in terms.items())
     with torch.no_grad():

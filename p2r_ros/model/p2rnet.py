@@ -1,8 +1,9 @@
 """P2R-Net (Pose2Room, ECCV 2022): the stages wired into one network, and what it outputs.
 
 joints (B, T, 22, 3) -> pose encoder (encoder) -> per-frame features -> seeds along the root path
-and their votes (voting) -> vote clusters: proposal features, objectness and class (proposals)
--> mode scores of three mixture decoders for centre offset, log size and (sin, cos) yaw (mixture).
+and their votes (voting) -> vote clusters: proposal features, objectness and class (proposals),
+and the evidence of an interaction behind each cluster from a per-frame head (evidence) -> mode
+scores of three mixture decoders for centre offset, log size and (sin, cos) yaw (mixture).
 
 The expensive part (everything up to the mode scores) runs once in `encode`; the mixture decoders
 then turn the same Encoding into a maximum-likelihood layout (`decode_ml`), the stochastic draw
@@ -28,6 +29,7 @@ from torch import nn
 from p2r_ros.core.skeleton import NUM_JOINTS, ROOT
 from p2r_ros.model.config import P2RNetConfig
 from p2r_ros.model.encoder import GraphTemporalBlock, PoseEncoder
+from p2r_ros.model.evidence import InteractionEvidence
 from p2r_ros.model.layers import fold_sequential
 from p2r_ros.model.mixture import BoxDecoders
 from p2r_ros.model.points import gather
@@ -53,6 +55,8 @@ class Encoding:
     heading_scores: torch.Tensor  # (B, S, P) of the (sin, cos) yaw decoder
     objectness_logits: torch.Tensor  # (B, S, 2) [not an object, object]
     class_logits: torch.Tensor  # (B, S, 17) in p2r_ros.core.classes order
+    interaction_logits: torch.Tensor  # (B, T) per frame: in an interaction (+inf: no head)
+    evidence_logits: torch.Tensor  # (B, S) the most likely interaction among a proposal's votes
 
 
 @dataclass(eq=False)
@@ -64,6 +68,7 @@ class BoxOutputs:
     heading: torch.Tensor  # (B, S, 2) (sin yaw, cos yaw), not normalised
     objectness_logits: torch.Tensor  # (B, S, 2)
     class_logits: torch.Tensor  # (B, S, 17)
+    evidence_logits: torch.Tensor  # (B, S) Encoding.evidence_logits, for the interaction gate
     labels: torch.Tensor  # (B, S) int64: argmax class, or the sampled one for a hypothesis
 
     @classmethod
@@ -72,7 +77,7 @@ class BoxOutputs:
         return cls(**{f.name: torch.cat([getattr(o, f.name) for o in outputs]) for f in fields(cls)})
 
 
-class P2RNet(PoseEncoder, Voting, Proposals, BoxDecoders):
+class P2RNet(PoseEncoder, Voting, Proposals, InteractionEvidence, BoxDecoders):
     """The network. `forward` is for training and validation; inference uses encode + decode_*."""
 
     def __init__(self, config: P2RNetConfig) -> None:
@@ -86,6 +91,7 @@ class P2RNet(PoseEncoder, Voting, Proposals, BoxDecoders):
         self.build_voting(config)
         self.build_proposals(config)
         self.build_box_decoders(config)
+        self.build_interaction_head(config)  # last: networks without it keep their initial draws
 
     def _check_input(self, joints: torch.Tensor, mask: torch.Tensor | None) -> None:
         """Reject malformed input with a message that names the problem."""
@@ -115,21 +121,25 @@ class P2RNet(PoseEncoder, Voting, Proposals, BoxDecoders):
         root = joints[:, :, ROOT]
         features = self.frame_features(joints, mask)
         seeds, vote_xyz, vote_features = self.cast_votes(root, features)
-        picks, centres, proposal = self.propose(vote_xyz, vote_features, features)
+        picks, groups, centres, proposal = self.propose(vote_xyz, vote_features, features)
         objectness_logits, class_logits = self.objectness_and_class(proposal)
+        interaction_logits = self.frame_interaction(features)
         return Encoding(
             root=root, seed_index=seeds, seed_skeleton=gather(joints, seeds),
             vote_xyz=vote_xyz, proposal_index=picks, proposal_xyz=centres,
             center_scores=self.center.mode_scores(proposal),
             size_scores=self.size.mode_scores(proposal),
             heading_scores=self.heading.mode_scores(proposal),
-            objectness_logits=objectness_logits, class_logits=class_logits)
+            objectness_logits=objectness_logits, class_logits=class_logits,
+            interaction_logits=interaction_logits,
+            evidence_logits=self.proposal_evidence(interaction_logits, seeds, groups))
 
     def _boxes(self, enc: Encoding, offset: torch.Tensor, log_size: torch.Tensor,
                heading: torch.Tensor, labels: torch.Tensor) -> BoxOutputs:
         return BoxOutputs(center=enc.proposal_xyz + offset, log_size=log_size, heading=heading,
                           objectness_logits=enc.objectness_logits,
-                          class_logits=enc.class_logits, labels=labels)
+                          class_logits=enc.class_logits, evidence_logits=enc.evidence_logits,
+                          labels=labels)
 
     def decode_ml(self, enc: Encoding) -> BoxOutputs:
         """The maximum-likelihood layout: mode means weighted by their scores, argmax class."""

@@ -48,10 +48,11 @@ class Proposals(nn.Module):
         self.objectness_class = mlp([d2, h, h, 2 + NUM_CLASSES])
 
     def propose(self, vote_xyz: torch.Tensor, vote_features: torch.Tensor,
-                frame_features: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """The vote FPS picked for each proposal (B, S), the proposals' centres (B, S, 3) and
-        features (B, S, d2), from the votes (B, M, 3), their features (B, M, d2) and the frame
-        features (B, T, d2).
+                frame_features: torch.Tensor,
+                ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+        """The vote FPS picked for each proposal (B, S), the votes in each proposal's ball
+        (B, S, cluster_size), the proposals' centres (B, S, 3) and features (B, S, d2), from the
+        votes (B, M, 3), their features (B, M, d2) and the frame features (B, T, d2).
         """
         c = self.config
         with torch.no_grad():
@@ -70,7 +71,7 @@ class Proposals(nn.Module):
         features = grouped.amax(dim=2)  # (B, S, d2)
         if self.scene is not None:
             features = features + self.scene(frame_features.amax(dim=1))[:, None]
-        return picks, centres, features
+        return picks, groups, centres, features
 
     def objectness_and_class(self, features: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Objectness logits (B, S, 2), [not an object, object], and class logits (B, S, 17)."""

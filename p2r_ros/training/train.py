@@ -232,8 +232,10 @@ def _load_init(model: P2RNet, init: str | Path, preset: str) -> None:
     except RuntimeError as error:  # a tensor of another shape
         raise ValueError(f'--init {init} does not fit preset {preset!r}: '
                          f'{str(error).splitlines()[0]}') from None
-    # Weights from before the scene context leave it at its zero start.
-    misfits = sorted(unexpected) + [name for name in missing if not name.startswith('scene.')]
+    # Weights from before the scene context leave it at its zero start, and weights from before
+    # the interaction head leave it at its random start.
+    fresh = ('scene.', 'interaction.')
+    misfits = sorted(unexpected) + [name for name in missing if not name.startswith(fresh)]
     if misfits:
         raise ValueError(f'--init {init} does not fit preset {preset!r}: it lacks or adds '
                          f'{", ".join(misfits[:4])}{" ..." if len(misfits) > 4 else ""}')

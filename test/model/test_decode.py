@@ -10,15 +10,23 @@ from hand_made import synthetic_batch
 
 from p2r_ros.core.classes import CLASS_INDEX, NUM_CLASSES
 from p2r_ros.model import BoxOutputs, DecodeConfig, decode_boxes
-from p2r_ros.model.decode import class_sizes, set_on_floor, sizes_from_json, sizes_to_json, with_class_sizes
+from p2r_ros.model.decode import (
+    class_sizes,
+    passing_objectness,
+    set_on_floor,
+    sizes_from_json,
+    sizes_to_json,
+    with_class_sizes,
+)
 
 
 def _logit(p):
     return math.log(p / (1 - p))
 
 
-def _hand_outputs():
-    """Six proposals along a root path on y = 0 from x = 0 to x = 4."""
+def _hand_outputs(evidence: float = math.inf):
+    """Six proposals along a root path on y = 0 from x = 0 to x = 4, each with interaction
+    evidence `evidence` (a logit; +inf: certain)."""
     rows = [  # centre, size, (sin, cos), objectness, class
         ((1.0, 1.2, 0.4), (0.8, 0.6, 0.8), (-0.0, -2.0), 0.9, 'chair'),  # kept
         ((1.05, 1.2, 0.4), (0.8, 0.6, 0.8), (0.0, 1.0), 0.8, 'sofa'),  # suppressed by NMS
@@ -35,7 +43,8 @@ def _hand_outputs():
         log_size=torch.tensor([[r[1] for r in rows]]).log(),
         heading=torch.tensor([[r[2] for r in rows]]),
         objectness_logits=torch.tensor([[[0.0, _logit(r[3])] for r in rows]]),
-        class_logits=class_logits, labels=class_logits.argmax(-1))
+        class_logits=class_logits, evidence_logits=torch.full((1, len(rows)), evidence),
+        labels=class_logits.argmax(-1))
     x = torch.linspace(0, 4, 50)
     root = torch.stack([x, torch.zeros(50), torch.full((50,), 0.9)], -1)[None]
     return out, root
@@ -53,6 +62,21 @@ def test_decode_publish_drops_far_thin_and_duplicate_boxes():
     np.testing.assert_allclose(det.boxes, [[1.0, 1.2, 0.4, 0.8, 0.6, 0.8, np.pi]], rtol=1e-6)
     np.testing.assert_allclose(det.scores, [0.9 * P_TOP], rtol=1e-6)
     np.testing.assert_allclose(det.objectness, [0.9], rtol=1e-6)
+
+
+def test_interaction_gate_scales_objectness_by_the_evidence():
+    config = DecodeConfig.from_preset('small')
+    assert config.interaction_gate
+    out, root = _hand_outputs(evidence=_logit(0.5))  # p = 0.5: the chair's 0.9 becomes 0.45
+    [gated] = decode_boxes(out, root, config)
+    assert len(gated) == 0
+    [det] = decode_boxes(out, root, config, threshold=0.4)
+    np.testing.assert_allclose(det.objectness, [0.45], rtol=1e-5)
+    np.testing.assert_allclose(det.scores, [0.45 * P_TOP], rtol=1e-5)
+    [ungated] = decode_boxes(out, root, dataclasses.replace(config, interaction_gate=False))
+    np.testing.assert_allclose(ungated.objectness, [0.9], rtol=1e-6)
+    passing = passing_objectness(out.objectness_logits, out.evidence_logits, config)
+    assert not passing.any()
 
 
 def test_decode_evaluate_emits_per_class_copies():

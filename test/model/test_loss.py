@@ -71,6 +71,25 @@ def test_compute_loss_rejects_an_interaction_with_a_padded_row(small):
         compute_loss(enc, out, boxes, labels, mask, config, inside[:, 1:])
 
 
+def test_the_interaction_term_is_the_frames_binary_cross_entropy(small):
+    small.train()
+    config = LossConfig.from_preset('small')
+    joints, boxes, labels, mask = synthetic_batch(small.config.num_frames, count=2)
+    enc, out = small(joints)
+    frames = small.config.num_frames
+    inside = torch.full((2, frames), -1)
+    inside[:, 10:30] = 0
+    loss = compute_loss(enc, out, boxes, labels, mask, config, inside)
+    p = torch.sigmoid(enc.interaction_logits)
+    expected = -(torch.where(inside >= 0, p.log(), (1 - p).log())).mean()
+    torch.testing.assert_close(loss['interaction'], expected, rtol=1e-5, atol=1e-6)
+    assert loss['interaction'].requires_grad
+    # No frame labels, or no head (infinite logits): no term.
+    assert compute_loss(enc, out, boxes, labels, mask, config)['interaction'] == 0.0
+    enc.interaction_logits = torch.full_like(enc.interaction_logits, math.inf)
+    assert compute_loss(enc, out, boxes, labels, mask, config, inside)['interaction'] == 0.0
+
+
 def test_class_weights_favour_rare_classes_and_keep_the_loss_scale():
     counts = np.full(NUM_CLASSES, 100)
     counts[CLASS_INDEX['cabinet']], counts[CLASS_INDEX['fridge']] = 1000, 10

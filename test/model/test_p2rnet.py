@@ -43,6 +43,34 @@ def _check_shapes(model, batch, joints):
     assert ((enc.seed_index >= 0) & (enc.seed_index < c.num_frames)).all()
 
 
+def test_the_interaction_head_gives_per_frame_logits_and_each_proposal_its_best_vote(small):
+    joints = synthetic_batch(small.config.num_frames, count=2)[0]
+    small.eval()
+    with torch.no_grad():
+        enc = small.encode(joints)
+        features = small.frame_features(joints, None)
+        seeds, vote_xyz, vote_features = small.cast_votes(enc.root, features)
+        _, groups, _, _ = small.propose(vote_xyz, vote_features, features)
+    assert enc.interaction_logits.shape == (2, small.config.num_frames)
+    assert torch.isfinite(enc.interaction_logits).all()
+    for b in range(2):
+        for k in (0, 7):
+            votes = groups[b, k]
+            expected = enc.interaction_logits[b, seeds[b, votes]].max()
+            assert enc.evidence_logits[b, k] == expected
+
+
+def test_without_the_head_every_frame_and_proposal_is_certain_evidence():
+    config = P2RNetConfig.from_mapping({**P2RNetConfig.from_preset('small').__dict__,
+                                        'interaction_head': False})
+    torch.manual_seed(0)
+    model = P2RNet(config).eval()
+    assert model.interaction is None
+    with torch.no_grad():
+        enc = model.encode(synthetic_batch(config.num_frames, count=1)[0])
+    assert torch.isinf(enc.interaction_logits).all() and torch.isinf(enc.evidence_logits).all()
+
+
 def test_shapes_small(small):
     joints = synthetic_batch(small.config.num_frames, count=2)[0]
     small.train()
