@@ -4,6 +4,9 @@ Real recordings differ from generated ones in every way a generator can get wron
 orientation and origin, the person's proportions and handedness, sensor noise, the source frame rate
 and its timing jitter, missing joints, and how much of an activity a window holds. Each of these is
 varied here, and the result goes through the same `preprocess.model_input` the Predictor uses.
+Windows are cut as a running node cuts them: half of them the node's full window (or the whole of
+a shorter sequence), the rest anything from 10 s up, as at start-up and in short recordings, each
+holding whatever falls in it, interactions or none.
 """
 
 from dataclasses import dataclass
@@ -38,15 +41,17 @@ class AugmentConfig:
     rate_range: tuple[float, float] = (0.5, 1.0)  # fraction of the stored frames kept (lower source rates)
     drop_joint_p: float = 0.3  # probability that a sequence misses some joints
     max_dropped: int = 4
-    crop_p: float = 0.4  # probability of a random sub-window instead of the whole sequence
-    min_crop: float = 0.35  # shortest crop as a fraction of the sequence
+    # Shortest and longest window, seconds (the longest: the node's window_s); None: the whole
+    # sequence, uncut.
+    window_s: tuple[float, float] | None = (10.0, 120.0)
+    full_window_p: float = 0.5  # share of windows at the longest length, as a running node's
 
     @staticmethod
     def none() -> 'AugmentConfig':
         """No variation at all: the view used for validation and tests."""
         return AugmentConfig(rotate=False, shift_m=0.0, mirror_p=0.0, body_scale=(1.0, 1.0),
                              noise_m=(0.0, 0.0), floor_error_m=0.0, time_jitter=0.0,
-                             rate_range=(1.0, 1.0), drop_joint_p=0.0, crop_p=0.0)
+                             rate_range=(1.0, 1.0), drop_joint_p=0.0, window_s=None)
 
 
 def _rotate_z(points: np.ndarray, angle: float) -> np.ndarray:
@@ -65,8 +70,11 @@ def make_example(sample: Sample, num_frames: int, config: AugmentConfig,
     joints = sample.joints.astype(np.float64)
     times = np.arange(len(joints)) / sample.fps
     active = sample.active_item
-    if rng.random() < config.crop_p:
-        length = max(2, int(len(joints) * rng.uniform(config.min_crop, 1.0)))
+    if config.window_s is not None:
+        longest = min(config.window_s[1] * sample.fps, len(joints))
+        shortest = min(config.window_s[0] * sample.fps, longest)
+        full = rng.random() < config.full_window_p
+        length = max(2, int(round(longest if full else rng.uniform(shortest, longest))))
         start = int(rng.integers(0, len(joints) - length + 1))
         joints, times, active = (a[start:start + length] for a in (joints, times, active))
     # Ground truth: the targets the person interacts with inside this window.

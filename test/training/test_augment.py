@@ -50,7 +50,7 @@ def test_without_augmentation_the_geometry_is_only_translated():
 def test_rotation_mirroring_and_shift_keep_the_person_box_geometry():
     sample = walking_sample()
     config = AugmentConfig(body_scale=(1.0, 1.0), noise_m=(0.0, 0.0), time_jitter=0.0,
-                           rate_range=(1.0, 1.0), drop_joint_p=0.0, crop_p=0.0, mirror_p=1.0,
+                           rate_range=(1.0, 1.0), drop_joint_p=0.0, window_s=None, mirror_p=1.0,
                            floor_error_m=0.0)
     before = joint_to_corner_distances(sample.joints.astype(np.float64), sample.target_boxes)
     # Mirroring swaps left and right joints, so compare against the mirrored joint order.
@@ -75,7 +75,7 @@ def test_interaction_names_the_gt_row_of_each_frames_active_target():
 
 def test_interaction_follows_crops_and_lower_rates():
     sample = walking_sample()
-    config = AugmentConfig(crop_p=1.0, min_crop=0.1, rate_range=(0.3, 1.0))
+    config = AugmentConfig(window_s=(2.0, 20.0), full_window_p=0.0, rate_range=(0.3, 1.0))
     for seed in range(30):
         example = make_example(sample, 40, config, np.random.default_rng(seed))
         rows = example['interaction']
@@ -92,7 +92,7 @@ def test_interaction_follows_crops_and_lower_rates():
 
 def test_a_crop_keeps_only_the_targets_used_inside_it():
     sample = walking_sample()
-    config = AugmentConfig(crop_p=1.0, min_crop=0.1)
+    config = AugmentConfig(window_s=(2.0, 20.0), full_window_p=0.0)
     seen = set()
     for seed in range(40):
         example = make_example(sample, 64, config, np.random.default_rng(seed))
