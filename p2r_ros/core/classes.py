@@ -12,6 +12,9 @@ CLASSES: tuple[str, ...] = (
 NUM_CLASSES: int = len(CLASSES)
 CLASS_INDEX: dict[str, int] = {name: i for i, name in enumerate(CLASSES)}
 
+# The classes people sit or lie on: what belongs under a seated pelvis.
+SEAT_CLASSES: frozenset[str] = frozenset({'bed', 'bench', 'chair', 'sofa', 'toilet'})
+
 # The classes whose objects stand on the floor: always in the generator's rooms (which put
 # faucets, microwaves and monitors on other furniture, and lamps and computers on either), and
 # almost always in homes. Decoding sets a box of these classes down on the floor when its bottom

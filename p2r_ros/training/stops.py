@@ -1,19 +1,30 @@
 """What a layout puts under each stop of a trajectory.
 
 A trajectory without ground truth, such as the Pose2Room paper's demo, can still be read stop by
-stop: where the person stops they use something, and a low pelvis there (sitting, crouching)
-calls for a seat-class box under it. A stop is the pelvis moving slower than a speed for at least
-a minimum time; each stop's mean pelvis position is compared with every box's footprint.
+stop: where the person stops they use something, and a seated stop calls for a seat-class box
+under the pelvis. A stop is the pelvis moving slower than a speed for at least a minimum time;
+each stop's mean pelvis position is compared with every box's footprint. A stop is seated when
+the person sits through most of it: both thighs within 35 degrees of horizontal and the trunk
+within 35 degrees of vertical (a crouched reach has its trunk bent forward 40 degrees and more;
+standing has the thighs near vertical).
 """
 
 from dataclasses import dataclass
 
 import numpy as np
 
+from p2r_ros.core.classes import SEAT_CLASSES
 from p2r_ros.core.geometry import distance_to_boxes
 from p2r_ros.core.layout import Box, Layout
-from p2r_ros.core.skeleton import ROOT
+from p2r_ros.core.skeleton import JOINT_INDEX, ROOT
 from p2r_ros.core.trajectory import Trajectory
+
+SEATED_THIGH = np.radians(35.0)  # thighs at most this far from horizontal
+SEATED_TRUNK = np.radians(35.0)  # trunk at most this far from vertical
+UNDER_PELVIS = 0.1  # m: a box's footprint this near the mean pelvis is under it
+_HIPS = [JOINT_INDEX['left_hip'], JOINT_INDEX['right_hip']]
+_KNEES = [JOINT_INDEX['left_knee'], JOINT_INDEX['right_knee']]
+_NECK = JOINT_INDEX['neck']
 
 
 def stops(pelvis: np.ndarray, fps: float, speed: float, min_stop: float) -> list[tuple[int, int]]:
@@ -23,6 +34,15 @@ def stops(pelvis: np.ndarray, fps: float, speed: float, min_stop: float) -> list
     slow = np.r_[np.linalg.norm(np.diff(pelvis[:, :2], axis=0), axis=1) * fps < speed, False]
     edges = np.flatnonzero(np.diff(np.r_[0, slow.astype(int), 0]))
     return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2], strict=True) if b - a >= min_stop * fps]
+
+
+def seated(joints: np.ndarray) -> np.ndarray:
+    """(T,) bool: frames of joints (T, 22, 3) that sit (see the module docstring)."""
+    thigh = joints[:, _KNEES] - joints[:, _HIPS]
+    down = np.arctan2(-thigh[..., 2], np.linalg.norm(thigh[..., :2], axis=-1))
+    trunk = joints[:, _NECK] - joints[:, ROOT]
+    lean = np.arctan2(np.linalg.norm(trunk[:, :2], axis=-1), trunk[:, 2])
+    return (np.abs(down) <= SEATED_THIGH).all(axis=1) & (lean <= SEATED_TRUNK)
 
 
 def footprint_distances(point: np.ndarray, boxes: np.ndarray) -> np.ndarray:
@@ -43,22 +63,31 @@ class StopReading:
     box: Box
     to_footprint: float  # m, 0 when the pelvis is over the box
     to_centre: float  # m, horizontal
+    seated: bool  # the person sits through most of the stop
+    seat: Box | None  # the best-scored seat-class box under the mean pelvis, if any
 
 
 def read_stops(trajectory: Trajectory, layout: Layout, speed: float = 0.15,
                min_stop: float = 1.0) -> list[StopReading]:
-    """The stops of a trajectory (its median frame rate) with the nearest box of a non-empty layout."""
+    """The stops of a trajectory (its median frame rate) with the nearest box of a non-empty layout
+    and the seat-class box under the pelvis.
+    """
     if not len(layout):
         raise ValueError('the layout has no boxes to read the stops against')
     pelvis = trajectory.joints[:, ROOT].astype(np.float64)
     fps = 1e9 / float(np.median(np.diff(trajectory.timestamps_ns)))
     boxes = layout.arrays()[0]
+    sitting = seated(trajectory.joints.astype(np.float64))
     readings = []
     for first, end in stops(pelvis, fps, speed, min_stop):
         mean = pelvis[first:end].mean(axis=0)
         distances = footprint_distances(mean, boxes)
         k = int(np.argmin(distances))
+        seats = [layout.boxes[i] for i in np.flatnonzero(distances <= UNDER_PELVIS)
+                 if layout.boxes[i].label in SEAT_CLASSES]
         readings.append(StopReading(first / fps, end / fps, mean, float(pelvis[first:end, 2].min()),
                                     layout.boxes[k], float(distances[k]),
-                                    float(np.linalg.norm(boxes[k, :2] - mean[:2]))))
+                                    float(np.linalg.norm(boxes[k, :2] - mean[:2])),
+                                    bool(sitting[first:end].mean() >= 0.5),
+                                    max(seats, key=lambda b: b.score, default=None)))
     return readings

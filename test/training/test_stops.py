@@ -65,3 +65,37 @@ def test_the_demo_trajectory_gives_the_stops_of_its_table(demo_joints_path):
     assert len(readings) == 17
     assert readings[0].start_s == pytest.approx(3.2) and readings[-1].end_s == pytest.approx(68.0)
     assert min(r.pelvis_min_z for r in readings) == pytest.approx(0.69, abs=0.01)
+
+
+def test_the_demo_has_two_seated_stops_and_the_rest_stand_or_crouch(demo_joints_path):
+    # By posture (thighs within 35 degrees of horizontal, trunk within 35 of vertical) the demo
+    # sits twice, on the bed at 6.2-8.2 s and 51.8-53.6 s; its other low stops are reaches down
+    # with the trunk bent 42-45 degrees forward.
+    trajectory = load_trajectory(demo_joints_path, 'unity53', 'unity', 5.0)
+    layout = Layout.from_arrays(np.array([[-1.4, -1.3, 0.3, 0.6, 0.6, 0.6, 0.0]]),
+                                [CLASS_INDEX['chair']], [0.9])
+    readings = read_stops(trajectory, layout)
+    sitting = [r for r in readings if r.seated]
+    assert [(r.start_s, r.end_s) for r in sitting] == [(6.2, 8.2), (51.8, 53.6)]
+    assert sitting[0].seat is not None and sitting[0].seat.label == 'chair'
+    assert sitting[1].seat is None  # no seat-class box near (-1.54, 1.69)
+    crouched = [r for r in readings if r.pelvis_min_z < 0.76 and not r.seated]
+    assert len(crouched) == 4
+
+
+def test_seated_frames_need_level_thighs_and_an_upright_trunk():
+    from p2r_ros.core.skeleton import JOINT_INDEX
+    from p2r_ros.training.stops import seated
+
+    pose = np.zeros((3, 22, 3))
+    pose[:, JOINT_INDEX['left_hip']] = [0.0, 0.1, 0.5]
+    pose[:, JOINT_INDEX['right_hip']] = [0.0, -0.1, 0.5]
+    pose[:, JOINT_INDEX['neck']] = [0.0, 0.0, 1.0]
+    pose[:, 0] = [0.0, 0.0, 0.5]
+    knees = {'left_knee': 0.1, 'right_knee': -0.1}
+    for name, y in knees.items():
+        pose[0, JOINT_INDEX[name]] = [0.4, y, 0.45]  # seated: thighs ~7 degrees down
+        pose[1, JOINT_INDEX[name]] = [0.05, y, 0.05]  # standing: thighs vertical
+        pose[2, JOINT_INDEX[name]] = [0.4, y, 0.45]
+    pose[2, JOINT_INDEX['neck']] = [0.45, 0.0, 0.8]  # trunk bent ~66 degrees forward
+    assert seated(pose).tolist() == [True, False, False]

@@ -1,0 +1,45 @@
+"""The model and the seat rule on generated windows cut like real takes (p2r_ros.training.takes).
+
+Single-interaction takes: --seconds of a sequence centred on one target interaction, with no
+other target in them; free takes: as long, using nothing. Printed for both predictors: the
+take-level scores of the real-take comparison in docs/MODEL.md (class-agnostic AP@0.25, takes
+with a box of IoU >= 0.25, seated takes with a seat-class box under the pelvis, stray boxes per
+take, boxes per minute where nothing is used), optionally with 5 cm joint noise or a lower rate.
+
+    OMP_NUM_THREADS=2 .venv/bin/python bench/takes.py --data data/generated/v2 --split s1/test \
+        [--every 2] [--noise 0.05] [--rate 7.5]
+"""
+
+import numpy as np
+import torch
+
+from p2r_ros.training.seat_rule import SeatRule
+from p2r_ros.training.takes import cut_takes, degrade, take_scores
+from p2r_ros.training.validation import parse_part, part_parser
+
+
+def main() -> None:
+    """One table row per predictor."""
+    parser = part_parser(__doc__.splitlines()[0])
+    parser.add_argument('--seconds', type=float, default=30.0, help='take length (default 30)')
+    parser.add_argument('--threshold', type=float, default=0.5, help='publish threshold (0.5)')
+    parser.add_argument('--noise', type=float, default=0.0, help='joint noise std, m (default 0)')
+    parser.add_argument('--rate', type=float, help='source rate, Hz (default: as stored)')
+    args, predictor, samples = parse_part(parser)
+    torch.set_num_threads(1)
+    samples = [degrade(s, args.noise, args.rate, np.random.default_rng(s.sequence_id)) for s in samples]
+    single, free = cut_takes(samples, args.seconds)
+    print(f'{len(single)} single-interaction takes and {len(free)} free takes of {args.seconds:g} s '
+          f'from {len(samples)} sequences of {args.split}; noise {args.noise:g} m, rate '
+          f'{args.rate or samples[0].fps:g} Hz\n')
+    print('| predictor | class-agnostic AP@0.25 | takes with IoU >= 0.25 | seat under the sitting '
+          'pelvis | stray boxes per take | boxes per minute using nothing |\n|---|---|---|---|---|---|')
+    for name, who in (('P2R-Net', predictor), ('seat rule', SeatRule())):
+        s = take_scores(who, single, free, args.threshold)
+        print(f'| {name} | {s["agnostic_ap@0.25"]:.2f} | {s["hit@0.25"]:.2f} | '
+              f'{s["seat_under_pelvis"]:.2f} ({s["seated_takes"]}) | {s["strays_per_take"]:.2f} | '
+              f'{s["free_boxes_per_minute"]:.2f} |', flush=True)
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,62 @@
+"""Phantom furniture: boxes a predictor reports on motion that involves no furniture at all.
+
+Real motion capture of people walking, squatting, lying on the floor or reaching up touches no
+furniture, so every box scored at or above the publish threshold on it is a phantom. Each clip
+is one window, as `p2r predict clip.npz` sees it; counts go per activity (the clip's `activity`
+field) and overall, per clip and per minute of motion. The rate the model card reports and the
+tests hold to is boxes per minute over all clips (target: at most 0.2).
+"""
+
+from collections import Counter
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from p2r_ros.inference.inputs import load_trajectory
+
+ALL = 'all'
+
+
+@dataclass
+class PhantomCount:
+    """Clips, seconds and phantom boxes per activity ('all' for the whole set), and their classes."""
+
+    clips: Counter = field(default_factory=Counter)
+    seconds: Counter = field(default_factory=Counter)
+    boxes: Counter = field(default_factory=Counter)
+    classes: Counter = field(default_factory=Counter)
+
+    def per_minute(self, activity: str = ALL) -> float:
+        """Phantom boxes per minute of motion."""
+        return self.boxes[activity] / max(self.seconds[activity] / 60.0, 1e-9)
+
+    def per_clip(self, activity: str = ALL) -> float:
+        """Phantom boxes per clip."""
+        return self.boxes[activity] / max(self.clips[activity], 1)
+
+    @property
+    def activities(self) -> list[str]:
+        """The activities seen, sorted, with 'all' last."""
+        return sorted(self.clips, key=lambda a: (a == ALL, a))
+
+
+def clip_activity(path: Path) -> str:
+    """The `activity` field of a clip .npz, or 'unknown'."""
+    with np.load(path, allow_pickle=False) as archive:
+        return str(archive['activity']) if 'activity' in archive.files else 'unknown'
+
+
+def count_phantoms(predictor: object, paths: Iterable[Path], threshold: float = 0.5) -> PhantomCount:
+    """Boxes scored >= threshold by `predictor` (a Predictor or the SeatRule) on each clip."""
+    count = PhantomCount()
+    for path in paths:
+        traj = load_trajectory(path)
+        found = [b for b in predictor.predict(traj).boxes if b.score >= threshold]
+        count.classes.update(b.label for b in found)
+        for group in (clip_activity(path), ALL):
+            count.clips[group] += 1
+            count.seconds[group] += traj.duration_s
+            count.boxes[group] += len(found)
+    return count

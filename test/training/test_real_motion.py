@@ -1,0 +1,52 @@
+"""The shipped model on real people: no phantom furniture, a seat under every seated stop.
+
+examples/real_motion holds 34 clips of real motion capture (HDM05, CMU) in which nobody touches
+furniture, 7.2 minutes in all; every box scored at the publish threshold or above is a phantom.
+The Pose2Room demo trajectory (the paper's simulator) sits twice on a bed.
+"""
+
+from pathlib import Path
+
+import pytest
+
+from p2r_ros.core.classes import SEAT_CLASSES
+from p2r_ros.inference.inputs import load_trajectory
+from p2r_ros.training.phantoms import ALL, count_phantoms
+from p2r_ros.training.seat_rule import SeatRule
+from p2r_ros.training.stops import read_stops
+
+CLIPS = sorted((Path(__file__).parents[2] / 'examples' / 'real_motion').glob('*.npz'))
+MAX_PHANTOMS_PER_MINUTE = 0.2
+
+
+@pytest.fixture(scope='module')
+def shipped_phantoms(shipped_predictor):
+    return count_phantoms(shipped_predictor, CLIPS, threshold=0.5)
+
+
+def test_the_bundled_clips_are_all_there(shipped_phantoms):
+    assert shipped_phantoms.clips[ALL] == 34
+    assert 7.0 < shipped_phantoms.seconds[ALL] / 60 < 7.4
+    assert set(shipped_phantoms.activities) == {'deposit_floor', 'lie_floor', 'mixed', 'other',
+                                                'reach_high', 'squat_floor', 'walk', ALL}
+
+
+def test_the_shipped_model_reports_no_phantom_furniture(shipped_phantoms):
+    assert shipped_phantoms.per_minute() <= MAX_PHANTOMS_PER_MINUTE, shipped_phantoms.classes
+
+
+def test_the_seat_rule_does_report_phantoms_on_the_floor():
+    # The baseline's failure the model must not share: lying on the floor looks like a sofa.
+    rule = count_phantoms(SeatRule(), CLIPS, threshold=0.0)
+    assert rule.boxes['lie_floor'] >= 3
+    assert rule.per_minute() > MAX_PHANTOMS_PER_MINUTE
+
+
+def test_every_seated_stop_of_the_demo_gets_a_seat(shipped_predictor, demo_joints_path):
+    trajectory = load_trajectory(demo_joints_path, 'unity53', 'unity', 5.0)
+    readings = read_stops(trajectory, shipped_predictor.predict(trajectory))
+    sitting = [r for r in readings if r.seated]
+    assert len(sitting) == 2
+    for reading in sitting:
+        assert reading.seat is not None, f'no seat under the pelvis at {reading.start_s} s'
+        assert reading.seat.label in SEAT_CLASSES and reading.seat.score >= 0.5
