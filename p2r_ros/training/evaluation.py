@@ -91,6 +91,8 @@ def score(ml: list[Detections], truth: list[metrics.GroundTruth],
             report[f'mmd_best_of_n@{key}'] = metrics.mmd_best_of_n(runs, truth, threshold).mean_ap
         per_sample = [[metrics.SlotPrediction(run[s].slots, run[s].boxes, run[s].labels)
                        for run in sampled_pub] for s in range(len(truth))]
-        report['tmd'] = metrics.total_mutual_diversity(per_sample)
+        # A model that publishes nothing anywhere (an early epoch) has no diversity to measure.
+        survived = any(len(h.slots) for hyps in per_sample for h in hyps)
+        report['tmd'] = metrics.total_mutual_diversity(per_sample) if survived else None
     report['classes'] = [c for c in CLASSES if c in report['ap@0.5']]
     return report

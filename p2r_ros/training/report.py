@@ -32,7 +32,8 @@ def markdown_tables(report: dict, split: str) -> str:
                   f'{100 * report["mmd@0.5"]:.1f} | |',
                   f'| MMD@0.5 (per-sequence best of {report["hypotheses"]}) | '
                   f'{100 * report["mmd_best_of_n@0.5"]:.1f} | |',
-                  f'| TMD | {report["tmd"]:.2f} | |']
+                  '| TMD | ' + ('undefined: no box published' if report['tmd'] is None
+                               else f'{report["tmd"]:.2f}') + ' | |']
     return '\n'.join(lines) + '\n'
 
 

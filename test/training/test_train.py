@@ -10,7 +10,7 @@ from p2r_ros.cli import main
 from p2r_ros.core.classes import CLASSES
 from p2r_ros.core.trajectory import Trajectory
 from p2r_ros.inference.checkpoint import load_checkpoint, save_checkpoint
-from p2r_ros.inference.predictor import Predictor
+from p2r_ros.inference.predictor import DEFAULT_WEIGHTS, Predictor
 from p2r_ros.model import P2RNetConfig
 from p2r_ros.synth.dataset import default_options, generate_dataset
 from p2r_ros.training.data import open_dataset
@@ -19,7 +19,9 @@ from p2r_ros.training.data import open_dataset
 @pytest.fixture(scope='module')
 def tiny_data(tmp_path_factory):
     out = tmp_path_factory.mktemp('train') / 'data'
-    generate_dataset(out, default_options(24, rooms=6, seed=3), workers=1, progress=False)
+    # Profile 1: every sequence uses several targets, so one epoch already finds some of them.
+    generate_dataset(out, default_options(24, rooms=6, seed=3, behaviour_version=1), workers=1,
+                     progress=False)
     return out
 
 
@@ -76,10 +78,17 @@ def test_evaluate_writes_the_tables(tiny_data, tmp_path, capsys):
                  '--quiet']) == 0
     report = json.loads((tmp_path / 'eval.json').read_text())
     assert report['hypotheses'] == 3 and report['sequences'] >= 1
-    assert report['tmd'] >= 1.0 and 0.0 <= report['map@0.5'] <= 1.0
+    assert 0.0 <= report['map@0.5'] <= 1.0
     assert set(report['ap@0.5']) == set(report['classes'])
+    # One epoch on 8 sequences may publish nothing yet: TMD is then undefined, and says so.
     markdown = (tmp_path / 'eval.md').read_text()
     assert '| mAP@0.5 (ML layout) |' in markdown and '42.2' in markdown
+    assert ('undefined: no box published' in markdown) == (report['tmd'] is None)
+    # The shipped weights publish boxes, whose hypotheses differ.
+    assert main(['evaluate', '--checkpoint', str(DEFAULT_WEIGHTS), '--data', str(tiny_data),
+                 '--split', 's1', '--out', str(tmp_path / 'shipped'), '--hypotheses', '3',
+                 '--quiet']) == 0
+    assert json.loads((tmp_path / 'shipped.json').read_text())['tmd'] >= 1.0
     assert 'TMD' in capsys.readouterr().out
 
 

@@ -40,7 +40,9 @@ def standing_sample(frames: int = 50) -> Sample:
 @pytest.fixture(scope='module')
 def tiny_data(tmp_path_factory):
     out = tmp_path_factory.mktemp('validation') / 'data'
-    generate_dataset(out, default_options(24, rooms=6, seed=3), workers=1, progress=False)
+    # Profile 1: every sequence uses several targets, so one epoch already finds some of them.
+    generate_dataset(out, default_options(24, rooms=6, seed=3, behaviour_version=1), workers=1,
+                     progress=False)
     return out
 
 
