@@ -3,8 +3,9 @@ r"""What the model puts under each stop of the Pose2Room demo trajectory.
 The paper's demo trajectory (bundled in examples/, no ground truth) is read stop by stop in
 docs/MODEL.md: does a low stop (sitting or crouching) get a seat-class box under the pelvis?
 This prints the table that reading comes from (`p2r_ros.training.stops`): each stop (the pelvis
-slower than --speed for at least --min-stop seconds), its mean and lowest pelvis, and the box of
-the maximum-likelihood layout whose footprint is nearest. The layout is the model's prediction of
+slower than --speed for at least --min-stop seconds), its mean and lowest pelvis, whether the
+person sits there, the box of the maximum-likelihood layout whose footprint is nearest, and the
+best seat-class box under the pelvis. The layout is the model's prediction of
 the whole trajectory, as `p2r predict` makes it, or the ML layout of a given `p2r predict` JSON.
 
     .venv/bin/python bench/paper_stops.py [--checkpoint CKPT]
@@ -50,13 +51,14 @@ def main() -> None:
         readings = read_stops(trajectory, layout, args.speed, args.min_stop)
     except (ValueError, OSError) as error:
         parser.error(str(error))
-    print('| stop (s) | mean pelvis (x, y) | pelvis z mean / min (m) | nearest box | to its footprint (m) '
-          '| to its centre (m) |')
-    print('|---|---|---|---|---|---|')
+    print('| stop (s) | mean pelvis (x, y) | pelvis z mean / min (m) | seated | nearest box '
+          '| to its footprint (m) | to its centre (m) | seat under the pelvis |')
+    print('|---|---|---|---|---|---|---|---|')
     for r in readings:
+        seat = f'{r.seat.label} {r.seat.score:.2f}' if r.seat else '-'
         print(f'| {r.start_s:.1f}-{r.end_s:.1f} | ({r.pelvis_mean[0]:.2f}, {r.pelvis_mean[1]:.2f}) '
-              f'| {r.pelvis_mean[2]:.2f} / {r.pelvis_min_z:.2f} | {r.box.label} {r.box.score:.2f} '
-              f'| {r.to_footprint:.2f} | {r.to_centre:.2f} |')
+              f'| {r.pelvis_mean[2]:.2f} / {r.pelvis_min_z:.2f} | {"yes" if r.seated else "no"} '
+              f'| {r.box.label} {r.box.score:.2f} | {r.to_footprint:.2f} | {r.to_centre:.2f} | {seat} |')
 
 
 if __name__ == '__main__':

@@ -33,11 +33,13 @@ def main() -> None:
           f'from {len(samples)} sequences of {args.split}; noise {args.noise:g} m, rate '
           f'{args.rate or samples[0].fps:g} Hz\n')
     print('| predictor | class-agnostic AP@0.25 | takes with IoU >= 0.25 | seat under the sitting '
-          'pelvis | stray boxes per take | boxes per minute using nothing |\n|---|---|---|---|---|---|')
+          'pelvis | best box of a plausible class | stray boxes per take | boxes per minute using '
+          'nothing |\n|---|---|---|---|---|---|---|')
     for name, who in (('P2R-Net', predictor), ('seat rule', SeatRule())):
         s = take_scores(who, single, free, args.threshold)
         print(f'| {name} | {s["agnostic_ap@0.25"]:.2f} | {s["hit@0.25"]:.2f} | '
-              f'{s["seat_under_pelvis"]:.2f} ({s["seated_takes"]}) | {s["strays_per_take"]:.2f} | '
+              f'{s["seat_under_pelvis"]:.2f} ({s["seated_takes"]}) | {s["plausible_class"]:.2f} | '
+              f'{s["strays_per_take"]:.2f} | '
               f'{s["free_boxes_per_minute"]:.2f} |', flush=True)
 
 

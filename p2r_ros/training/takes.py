@@ -11,6 +11,9 @@ those a user of such takes looks at:
 - the share of takes with a box (score >= threshold) of IoU >= 0.25 with the object;
 - of the takes whose object is sat or lain on, the share with a seat-class box (score >=
   threshold) under the pelvis of the seated frames;
+- the share of takes whose best box on the object (the highest scored >= threshold with IoU >=
+  0.1) has a plausible class: any seat class for a seat (a sofa called a bench is still a seat),
+  the object's own class otherwise;
 - boxes (score >= threshold) per take that overlap the object by IoU < 0.1;
 - boxes (score >= threshold) per minute of the windows that use nothing.
 """
@@ -20,7 +23,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from p2r_ros.core.classes import SEAT_CLASSES
+from p2r_ros.core.classes import CLASSES, SEAT_CLASSES
 from p2r_ros.core.geometry import box_iou
 from p2r_ros.core.layout import Layout
 from p2r_ros.core.skeleton import ROOT
@@ -94,7 +97,7 @@ def degrade(sample: Sample, noise_m: float = 0.0, rate: float | None = None,
 def take_scores(predictor: LayoutPredictor, single: Sequence[Take], free: Sequence[Take],
                 threshold: float = 0.5) -> dict[str, float]:
     """The scores of the module docstring, for one predictor."""
-    found, truth, hit, seated, seat_hit, strays = [], [], 0, 0, 0, 0
+    found, truth, hit, seated, seat_hit, strays, plausible = [], [], 0, 0, 0, 0, 0
     for take in single:
         layout = _predict(predictor, take)
         boxes, labels, scores = layout.arrays()
@@ -105,6 +108,11 @@ def take_scores(predictor: LayoutPredictor, single: Sequence[Take], free: Sequen
         iou = box_iou(boxes[kept], take.box[None])[:, 0] if kept.any() else np.zeros(0)
         hit += bool((iou >= 0.25).any())
         strays += int((iou < 0.1).sum())
+        on_it = np.flatnonzero(iou >= 0.1)
+        if len(on_it):
+            best = CLASSES[labels[kept][on_it[np.argmax(scores[kept][on_it])]]]
+            truth_label = take.sample.furniture_labels[take.item]
+            plausible += best == truth_label or (best in SEAT_CLASSES and truth_label in SEAT_CLASSES)
         if take.kind in SEATED_USES:
             seated += 1
             seat_hit += _seat_under_pelvis(take, layout, threshold)
@@ -116,6 +124,7 @@ def take_scores(predictor: LayoutPredictor, single: Sequence[Take], free: Sequen
         'agnostic_ap@0.25': agnostic[0.25].mean_ap,
         'hit@0.25': hit / max(len(single), 1),
         'seat_under_pelvis': seat_hit / max(seated, 1),
+        'plausible_class': plausible / max(len(single), 1),
         'strays_per_take': strays / max(len(single), 1),
         'free_boxes_per_minute': free_boxes / max(free_minutes, 1e-9),
     }

@@ -45,7 +45,7 @@ def test_a_predictor_of_every_target_finds_each_take_and_strays_elsewhere(sample
     overlap = box_iou(boxes, boxes)
     scores = take_scores(AllTargets(sample_30hz), single, free)
     assert scores['takes'] == len(single) and scores['free_takes'] == len(free)
-    assert scores['hit@0.25'] == 1.0
+    assert scores['hit@0.25'] == 1.0 and scores['plausible_class'] == 1.0
     # Each take's other targets are strays unless they overlap its object (none of this room's do).
     assert (overlap[~np.eye(len(boxes), dtype=bool)] < 0.1).all()
     assert scores['strays_per_take'] == pytest.approx(len(boxes) - 1)
@@ -64,6 +64,7 @@ def test_a_predictor_of_nothing_scores_zero_and_reports_no_phantom(sample_30hz):
     scores = take_scores(Nothing(), single, free)
     assert scores['agnostic_ap@0.25'] == 0.0 and scores['hit@0.25'] == 0.0
     assert scores['strays_per_take'] == 0.0 and scores['free_boxes_per_minute'] == 0.0
+    assert scores['plausible_class'] == 0.0
 
 
 def test_degrade_lowers_the_rate_and_adds_noise(sample_30hz):
