@@ -1,8 +1,9 @@
 """Procedural household-activity generator: our stand-in for the paper's VirtualHome dataset.
 
-world (rooms, furniture, house) -> script -> path (navigation) -> body and motion (body, poses,
-gait, motion) -> validity checks and samples (sequence) -> sharded dataset and its card (dataset,
-card); scene holds the types passed between the stages. `p2r generate` runs it.
+world (rooms, furniture, house) -> script and pauses -> path (navigation) -> body and motion
+(body, poses, gait, motion) -> validity checks and samples (sequence) -> sharded dataset and its
+card (dataset, card); scene holds the types passed between the stages, behaviour the profile
+that says how the people act and how their rooms are furnished. `p2r generate` runs it.
 """
 
 from p2r_ros.core.lazy import lazy_attributes
