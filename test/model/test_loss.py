@@ -55,14 +55,20 @@ def test_an_interacting_seed_votes_for_its_object_not_the_nearest():
     assert [t.tolist() for t in target[0]] == [microwave[:3], counter[:3], microwave[:3]]
 
 
-def test_compute_loss_rejects_an_interaction_with_a_padded_row(small):
+def _training_pass(small, interacting: slice):
+    """(enc, out, boxes, labels, mask, config, interaction) of a synthetic batch of two whose
+    frames in `interacting` use ground-truth row 0."""
     small.train()
-    config = LossConfig.from_preset('small')
     joints, boxes, labels, mask = synthetic_batch(small.config.num_frames, count=2)
     enc, out = small(joints)
+    interaction = torch.full((2, small.config.num_frames), -1)
+    interaction[:, interacting] = 0
+    return enc, out, boxes, labels, mask, LossConfig.from_preset('small'), interaction
+
+
+def test_compute_loss_rejects_an_interaction_with_a_padded_row(small):
     frames = small.config.num_frames
-    inside = torch.full((2, frames), -1)
-    inside[:, : frames // 2] = 0
+    enc, out, boxes, labels, mask, config, inside = _training_pass(small, slice(0, frames // 2))
     compute_loss(enc, out, boxes, labels, mask, config, inside)
     for row in (mask.shape[1], mask.shape[1] + 5):
         with pytest.raises(ValueError, match='no real box'):
@@ -72,13 +78,7 @@ def test_compute_loss_rejects_an_interaction_with_a_padded_row(small):
 
 
 def test_the_interaction_term_is_the_frames_binary_cross_entropy(small):
-    small.train()
-    config = LossConfig.from_preset('small')
-    joints, boxes, labels, mask = synthetic_batch(small.config.num_frames, count=2)
-    enc, out = small(joints)
-    frames = small.config.num_frames
-    inside = torch.full((2, frames), -1)
-    inside[:, 10:30] = 0
+    enc, out, boxes, labels, mask, config, inside = _training_pass(small, slice(10, 30))
     loss = compute_loss(enc, out, boxes, labels, mask, config, inside)
     p = torch.sigmoid(enc.interaction_logits)
     expected = -(torch.where(inside >= 0, p.log(), (1 - p).log())).mean()
