@@ -58,5 +58,7 @@ decode:
   size_prior: 0.85          # a box's log size: 0.85 the nearest of its class's, 0.15 its own
   floor_gap: 1.0            # m: a floor-class box with its bottom this near the floor stands on it
   interaction_gate: true    # a box's score is objectness x the evidence of an interaction
+  objectness_scale: 1.0     # calibration: objectness = sigmoid(scale * logit(p) + shift),
+  objectness_shift: 0.0     # fitted on validation by `p2r calibrate` (1, 0: the network's own)
   publish_threshold: 0.5    # objectness of published layouts (t_o)
   eval_threshold: 0.05      # objectness of evaluated detections

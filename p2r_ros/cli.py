@@ -70,6 +70,17 @@ def _evaluate(args: argparse.Namespace) -> None:
     print(report['markdown'], end='')
 
 
+def _calibrate(args: argparse.Namespace) -> None:
+    from p2r_ros.training.recalibrate import calibrate_checkpoint
+
+    before, after, record = calibrate_checkpoint(args.checkpoint, args.data, args.out,
+                                                 split=args.split, every=args.every)
+    print(f'fitted on {record["proposals"]} proposals of {record["sequences"]} {args.split} '
+          f'sequences: objectness = sigmoid({record["scale"]:.4f} logit + {record["shift"]:.4f})')
+    print(f'\nbefore\n\n{before.markdown()}\n\nafter\n\n{after.markdown()}')
+    print(f'\nwritten to {args.out}')
+
+
 def _is_bag(path: Path) -> bool:
     return path.suffix in ('.mcap', '.db3') or (path / 'metadata.yaml').is_file()
 
@@ -325,6 +336,19 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument('--limit', type=int, help='evaluate at most this many sequences')
     ev.add_argument('--quiet', action='store_true', help='no progress bars')
     ev.set_defaults(run=_evaluate)
+
+    cal = commands.add_parser(
+        'calibrate', help="fit a checkpoint's objectness calibration on validation windows",
+        description='Fit sigmoid(scale * logit(objectness) + shift) to whether each proposal is'
+                    ' at a true object (IoU 0.25), on validation sequences cut into the node\'s'
+                    ' 120 s windows, and write a checkpoint with the same tensors and the fitted'
+                    ' map in its decode settings; prints the reliability tables before and after.')
+    cal.add_argument('--checkpoint', required=True, help='checkpoint NAME(.json|.safetensors)')
+    cal.add_argument('--data', required=True, help='dataset directory')
+    cal.add_argument('--split', default='s1/val', help='split part to fit on (default s1/val)')
+    cal.add_argument('--every', type=int, default=1, help='use every n-th sequence (default 1)')
+    cal.add_argument('--out', required=True, help='the calibrated checkpoint NAME')
+    cal.set_defaults(run=_calibrate)
 
     pr = commands.add_parser(
         'predict', help='infer the furniture layout of a pose recording',

@@ -50,6 +50,8 @@ class DecodeConfig(PresetSection):
     size_prior: float  # weight of the nearest of them in a box's log size, in [0, 1]
     floor_gap: float  # m, set_on_floor's reach; 0 leaves every box where the network put it
     interaction_gate: bool  # objectness times the proposal's interaction evidence (evidence.py)
+    objectness_scale: float  # calibration of the (gated) objectness: sigmoid(scale * logit + shift)
+    objectness_shift: float
     publish_threshold: float
     eval_threshold: float
 
@@ -64,6 +66,9 @@ class DecodeConfig(PresetSection):
             if getattr(self, name) < 0.0:
                 raise ValueError(f'{name} must be >= 0, got {getattr(self, name)}')
         check_iou_threshold(self.nms_iou, 'nms_iou')
+        if not self.objectness_scale > 0.0 or not np.isfinite(self.objectness_shift):
+            raise ValueError(f'objectness calibration needs a positive scale and a finite shift, '
+                             f'got {self.objectness_scale} and {self.objectness_shift}')
         _check_probability(self.size_prior, 'size_prior')
         _check_probability(self.publish_threshold, 'publish_threshold')
         _check_probability(self.eval_threshold, 'eval_threshold')
@@ -214,12 +219,22 @@ def set_on_floor(boxes: np.ndarray, labels: np.ndarray, gap: float) -> np.ndarra
 def box_objectness(objectness_logits: torch.Tensor, evidence_logits: torch.Tensor,
                    config: DecodeConfig) -> np.ndarray:
     """(B, S) the objectness decoding scores boxes by: the network's, times the proposal's
-    interaction evidence when config.interaction_gate (a box needs a frame that uses it).
+    interaction evidence when config.interaction_gate (a box needs a frame that uses it), then
+    calibrated (objectness_scale, objectness_shift; `p2r calibrate` fits them on validation).
     """
     p_obj = _objectness(objectness_logits)
     if config.interaction_gate:
         p_obj = p_obj * torch.sigmoid(evidence_logits.detach().float()).cpu().numpy()
-    return p_obj
+    return calibrate(p_obj, config.objectness_scale, config.objectness_shift)
+
+
+def calibrate(p: np.ndarray, scale: float, shift: float) -> np.ndarray:
+    """sigmoid(scale * logit(p) + shift), elementwise; scale 1 and shift 0 return p itself."""
+    if scale == 1.0 and shift == 0.0:
+        return p
+    with np.errstate(divide='ignore'):
+        logit = np.log(p) - np.log1p(-p)
+    return 0.5 * (1.0 + np.tanh(0.5 * (scale * logit + shift)))  # the sigmoid, overflow-free
 
 
 def passing_objectness(objectness_logits: torch.Tensor, evidence_logits: torch.Tensor,

@@ -9,6 +9,7 @@ a shorter sequence), the rest anything from 10 s up, as at start-up and in short
 holding whatever falls in it, interactions or none.
 """
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,6 +53,14 @@ class AugmentConfig:
         return AugmentConfig(rotate=False, shift_m=0.0, mirror_p=0.0, body_scale=(1.0, 1.0),
                              noise_m=(0.0, 0.0), floor_error_m=0.0, time_jitter=0.0,
                              rate_range=(1.0, 1.0), drop_joint_p=0.0, window_s=None)
+
+    @staticmethod
+    def node_window(seconds: float = 120.0) -> 'AugmentConfig':
+        """No variation, but cut as a running node cuts: one window of `seconds` (the node's
+        window_s) at a start the example's seed draws, or the whole of a shorter sequence.
+        """
+        return dataclasses.replace(AugmentConfig.none(), window_s=(seconds, seconds),
+                                   full_window_p=1.0)
 
 
 def _rotate_z(points: np.ndarray, angle: float) -> np.ndarray:

@@ -4,7 +4,8 @@ A score is calibrated when, of all boxes scored about p, a share p are real obje
 publishes what scores at least its threshold, so an over-confident model publishes phantoms at a
 rate the threshold does not promise. The table bins boxes by score and sets each bin's mean score
 beside the share of its boxes that match a true object; the expected calibration error (ECE) is
-the boxes-weighted mean gap between the two.
+the boxes-weighted mean gap between the two. `fit_calibration` fits the logistic map of the
+objectness that `p2r calibrate` writes into a checkpoint's decode settings.
 """
 
 from collections.abc import Sequence
@@ -12,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from p2r_ros.model.decode import Detections
 from p2r_ros.training import metrics
 from p2r_ros.training.metrics import GroundTruth, ScoredBoxes, true_positives
 
@@ -75,3 +77,59 @@ def box_hits(detections: Sequence[ScoredBoxes], ground_truth: Sequence[GroundTru
     hits = [true_positives(d, g, iou_threshold) for d, g in zip(detections, ground_truth, strict=True)]
     return (np.concatenate([d.scores for d in detections] or [np.zeros(0)]),
             np.concatenate(hits or [np.zeros(0, bool)]))
+
+
+def slot_hits(detections: Sequence[Detections], ground_truth: Sequence[GroundTruth],
+              iou_threshold: float) -> tuple[np.ndarray, np.ndarray]:
+    """(objectness, hits) of every proposal slot that decoding kept, once per slot (evaluate
+    mode emits a copy per class): hit = it matches some true object, whatever its class, matched
+    greedily by objectness as AP matches. What the objectness calibration is fitted to.
+    """
+    if len(detections) != len(ground_truth):
+        raise ValueError(f'{len(detections)} detection samples for {len(ground_truth)} ground-truth samples')
+    values, hits = [], []
+    for det, gt in zip(detections, ground_truth, strict=True):
+        _, first = np.unique(det.slots, return_index=True)
+        boxes, objectness = det.boxes[first], det.objectness[first]
+        agnostic = ScoredBoxes(boxes, np.zeros(len(first), int), objectness)
+        hits.append(true_positives(agnostic, GroundTruth(gt.boxes, np.zeros(len(gt.boxes), int)),
+                                   iou_threshold))
+        values.append(objectness)
+    return np.concatenate(values or [np.zeros(0)]), np.concatenate(hits or [np.zeros(0, bool)])
+
+
+def fit_calibration(p: np.ndarray, hits: np.ndarray, iterations: int = 50) -> tuple[float, float]:
+    """(scale, shift) of the logistic map sigmoid(scale * logit(p) + shift) that best predicts
+    hits from p (maximum likelihood, Newton's method; Platt scaling on the logit).
+
+    The map is monotone, so it reorders nothing: AP is unchanged, and only what a score means,
+    and so which boxes pass a threshold, moves.
+    """
+    p, hits = np.asarray(p, dtype=np.float64), np.asarray(hits, dtype=np.float64)
+    if p.shape != hits.shape or p.ndim != 1 or len(p) < 2:
+        raise ValueError(f'need two (N,) arrays with N >= 2, got {p.shape} and {hits.shape}')
+    if hits.min() == hits.max():
+        raise ValueError('calibration needs boxes that are real and boxes that are not')
+    clipped = np.clip(p, 1e-6, 1 - 1e-6)
+    design = np.column_stack([np.log(clipped) - np.log1p(-clipped), np.ones_like(clipped)])
+
+    def nll(params: np.ndarray) -> float:
+        z = design @ params
+        return float(np.sum(np.logaddexp(0.0, z) - hits * z))
+
+    params = np.array([1.0, 0.0])
+    for _ in range(iterations):  # Newton's method, each step halved until the likelihood rises
+        q = 0.5 * (1.0 + np.tanh(0.5 * (design @ params)))
+        gradient = design.T @ (hits - q)
+        hessian = design.T @ (design * (q * (1 - q))[:, None]) + 1e-6 * np.eye(2)
+        step = np.linalg.solve(hessian, gradient)
+        current = nll(params)
+        while nll(params + step) > current and np.abs(step).max() > 1e-12:
+            step = step / 2.0
+        params = params + step
+        if np.abs(step).max() < 1e-10:
+            break
+    if not params[0] > 0.0:
+        raise ValueError(f'the fitted scale {params[0]:.3g} is not positive: these scores do not '
+                         'rank real boxes above the others')
+    return float(params[0]), float(params[1])

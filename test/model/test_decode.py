@@ -79,6 +79,19 @@ def test_interaction_gate_scales_objectness_by_the_evidence():
     assert not passing.any()
 
 
+def test_the_objectness_calibration_maps_every_score_it_thresholds():
+    out, root = _hand_outputs()
+    config = dataclasses.replace(DecodeConfig.from_preset('small'), objectness_scale=0.5)
+    [det] = decode_boxes(out, root, config)  # the chair's 0.9: sigmoid(0.5 logit 0.9) = 0.75
+    np.testing.assert_allclose(det.objectness, [0.75], rtol=1e-6)
+    np.testing.assert_allclose(det.scores, [0.75 * P_TOP], rtol=1e-6)
+    [none] = decode_boxes(out, root, dataclasses.replace(config, objectness_shift=-3.0))
+    assert len(none) == 0  # sigmoid(1.1 - 3) = 0.13: below the publish threshold
+    for scale, shift in ((0.0, 0.0), (-1.0, 0.0), (1.0, math.inf)):
+        with pytest.raises(ValueError, match='positive scale and a finite shift'):
+            dataclasses.replace(config, objectness_scale=scale, objectness_shift=shift)
+
+
 def test_decode_evaluate_emits_per_class_copies():
     out, root = _hand_outputs()
     [det] = decode_boxes(out, root, DecodeConfig.from_preset('small'), mode='evaluate')

@@ -165,3 +165,25 @@ def test_two_process_ddp_training_under_torchrun(tiny_data, tmp_path):
     assert [entry['epoch'] for entry in history] == [0, 1]
     assert history[1]['loss']['total'] < history[0]['loss']['total']
     assert Predictor.load(run / 'last').num_frames == P2RNetConfig.from_preset('small').num_frames
+
+
+def test_calibrate_writes_a_checkpoint_with_the_fitted_map(tiny_data, tmp_path, capsys):
+    out = tmp_path / 'calibrated'
+    assert main(['calibrate', '--checkpoint', str(DEFAULT_WEIGHTS), '--data', str(tiny_data),
+                 '--split', 's1/train', '--out', str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert 'expected calibration error' in printed and f'written to {out}' in printed
+    meta = json.loads(out.with_suffix('.json').read_text())
+    record = meta['calibration']
+    assert record['split'] == 's1/train' and record['window_s'] == 120.0 and record['proposals'] > 0
+    assert (meta['decode']['objectness_scale'], meta['decode']['objectness_shift']) == (
+        record['scale'], record['shift'])
+    assert record['ece_after'] <= record['ece_before']
+    calibrated = Predictor.load(out)
+    assert calibrated.decode_config.objectness_scale == record['scale']
+    # The same tensors: only what a score means has moved.
+    assert out.with_suffix('.safetensors').read_bytes() == \
+        DEFAULT_WEIGHTS.with_suffix('.safetensors').read_bytes()
+    assert main(['calibrate', '--checkpoint', str(out), '--data', str(tiny_data),
+                 '--out', str(out)]) == 1
+    assert 'would overwrite the checkpoint it calibrates' in capsys.readouterr().err
