@@ -1,5 +1,6 @@
 """Calibration of the maximum-likelihood boxes' scores on a validation part.
 
+Each sequence is cut as a running node cuts it (one 120 s window, `AugmentConfig.node_window`).
 Every box of every window scored at least --min-score (evaluation mode keeps them all; the
 thousands of proposals scored near 0 would otherwise make any model look calibrated), binned by
 score, beside the share that match a true object at IoU 0.25: class-agnostically (is anything
@@ -9,6 +10,7 @@ boxes-weighted mean gap between the two.
     OMP_NUM_THREADS=2 .venv/bin/python bench/calibration.py --data data/generated/v1 [--every 2]
 """
 
+from p2r_ros.training.augment import AugmentConfig
 from p2r_ros.training.calibration import box_hits, reliability
 from p2r_ros.training.evaluation import evaluation_examples, ground_truth
 from p2r_ros.training.metrics import ScoredBoxes
@@ -23,7 +25,7 @@ def main() -> None:
     parser.add_argument('--bins', type=int, default=10, help='score bins over [0, 1] (default 10)')
     parser.add_argument('--min-score', type=float, default=0.1, help='boxes scored lower are left out')
     args, predictor, samples = parse_part(parser)
-    examples = evaluation_examples(samples, predictor.num_frames)
+    examples = evaluation_examples(samples, predictor.num_frames, AugmentConfig.node_window())
     found = [ScoredBoxes(d.boxes, d.labels, d.scores) for d in ml_detections(predictor, examples)]
     truth = ground_truth(examples)
     print(f'{len(samples)} sequences of {args.split}, {sum(len(f.scores) for f in found)} boxes, IoU {IOU}')

@@ -1,3 +1,5 @@
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -113,3 +115,23 @@ def test_dropped_joints_are_masked_and_filled_from_ancestors():
 def test_more_than_ten_targets_is_an_error():
     with pytest.raises(ValueError, match='at most 10'):
         pad_ground_truth(np.zeros((11, 7)), np.zeros(11, dtype=np.int64))
+
+
+def test_windows_are_cut_as_the_node_cuts_them():
+    sample = walking_sample()  # 20 s walking 4 m along x
+    pelvis = JOINT_INDEX['pelvis']
+    sample.joints[:, pelvis, :2] = np.column_stack([np.linspace(0, 4, FRAMES), np.zeros(FRAMES)])
+
+    def extent(config, seed):
+        example = make_example(sample, 50, config, np.random.default_rng(seed))
+        x = example['joints'][:, pelvis, 0]
+        return x.max() - x.min()
+
+    node = AugmentConfig.node_window(8.0)  # 8 s of the 20: 1.6 m of the walk, nothing else varied
+    assert node.window_s == (8.0, 8.0) and node.full_window_p == 1.0 and not node.rotate
+    assert extent(node, 0) == pytest.approx(4.0 * 39 / 99, abs=0.05)
+    assert extent(AugmentConfig.node_window(120.0), 0) == pytest.approx(4.0, abs=0.1)  # all of it
+    # Training windows run from the shortest to the longest, half of them the longest.
+    train = dataclasses.replace(AugmentConfig.node_window(), window_s=(4.0, 16.0), full_window_p=0.5)
+    spans = np.array([extent(train, seed) for seed in range(60)])
+    assert (spans < 1.0).any() and np.isclose(spans, 4.0 * 79 / 99, atol=0.05).mean() > 0.3
