@@ -4,7 +4,10 @@ Real motion capture of people walking, squatting, lying on the floor or reaching
 furniture, so every box scored at or above the publish threshold on it is a phantom. Each clip
 is one window, as `p2r predict clip.npz` sees it; counts go per activity (the clip's `activity`
 field) and overall, per clip and per minute of motion. The rate the model card reports and the
-tests hold to is boxes per minute over all clips (target: at most 0.2).
+tests hold to is boxes per minute over all clips (target: at most 0.2). Clips are also grouped by
+length: the node infers only on windows of at least its min_window_s (10 s), so a shorter clip is
+a window it never publishes for, and one the model, trained on windows of 10 s and more, sees
+stretched in time.
 """
 
 from collections import Counter
@@ -17,6 +20,9 @@ import numpy as np
 from p2r_ros.inference.inputs import load_trajectory
 
 ALL = 'all'
+NODE_MIN_WINDOW_S = 10.0  # streaming.StreamSettings.min_window_s (a layer above; a test ties them)
+LONG = 'clips of 10 s or more'
+SHORT = 'clips under 10 s'
 
 
 @dataclass
@@ -39,7 +45,7 @@ class PhantomCount:
     @property
     def activities(self) -> list[str]:
         """The activities seen, sorted, with 'all' last."""
-        return sorted(self.clips, key=lambda a: (a == ALL, a))
+        return sorted(self.clips, key=lambda a: (a in (ALL, LONG, SHORT), a == ALL, a))
 
 
 def clip_activity(path: Path) -> str:
@@ -55,7 +61,8 @@ def count_phantoms(predictor: object, paths: Iterable[Path], threshold: float = 
         traj = load_trajectory(path)
         found = [b for b in predictor.predict(traj).boxes if b.score >= threshold]
         count.classes.update(b.label for b in found)
-        for group in (clip_activity(path), ALL):
+        length = LONG if traj.duration_s >= NODE_MIN_WINDOW_S else SHORT
+        for group in (clip_activity(path), length, ALL):
             count.clips[group] += 1
             count.seconds[group] += traj.duration_s
             count.boxes[group] += len(found)

@@ -11,7 +11,8 @@ import pytest
 
 from p2r_ros.core.classes import SEAT_CLASSES
 from p2r_ros.inference.inputs import load_trajectory
-from p2r_ros.training.phantoms import ALL, count_phantoms
+from p2r_ros.streaming.stream import StreamSettings
+from p2r_ros.training.phantoms import ALL, LONG, NODE_MIN_WINDOW_S, SHORT, count_phantoms
 from p2r_ros.training.seat_rule import SeatRule
 from p2r_ros.training.stops import read_stops
 
@@ -28,7 +29,11 @@ def test_the_bundled_clips_are_all_there(shipped_phantoms):
     assert shipped_phantoms.clips[ALL] == 34
     assert 7.0 < shipped_phantoms.seconds[ALL] / 60 < 7.4
     assert set(shipped_phantoms.activities) == {'deposit_floor', 'lie_floor', 'mixed', 'other',
-                                                'reach_high', 'squat_floor', 'walk', ALL}
+                                                'reach_high', 'squat_floor', 'walk', LONG, SHORT,
+                                                ALL}
+    # Only the 5 long files reach the node's minimum window; the single takes are 1-8 s.
+    assert (shipped_phantoms.clips[LONG], shipped_phantoms.clips[SHORT]) == (5, 29)
+    assert NODE_MIN_WINDOW_S == StreamSettings().min_window_s
 
 
 def test_the_shipped_model_reports_no_phantom_furniture(shipped_phantoms):
