@@ -340,7 +340,7 @@ def build_parser() -> argparse.ArgumentParser:
     cal = commands.add_parser(
         'calibrate', help="fit a checkpoint's objectness calibration on validation windows",
         description='Fit sigmoid(scale * logit(objectness) + shift) to whether each proposal is'
-                    ' at a true object (IoU 0.25), on validation sequences cut into the node\'s'
+                    ' at a true object (IoU 0.1), on validation sequences cut into the node\'s'
                     ' 120 s windows, and write a checkpoint with the same tensors and the fitted'
                     ' map in its decode settings; prints the reliability tables before and after.')
     cal.add_argument('--checkpoint', required=True, help='checkpoint NAME(.json|.safetensors)')

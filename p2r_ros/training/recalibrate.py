@@ -4,8 +4,9 @@ The network's objectness is trained as a classifier and comes out over-confident
 unlike its training batches; the node thresholds it, so a score that overstates itself publishes
 boxes the threshold was meant to keep back. The calibration is a logistic map of the (gated)
 objectness, fitted by maximum likelihood to whether each kept proposal matches a true object at
-IoU 0.25 (training.calibration), on validation sequences cut into windows as a running node
-cuts them (120 s). The new checkpoint has the same tensors; its decode settings carry the map,
+IoU 0.1, the overlap below which a box is a stray (training.takes), so that the score says
+whether something is there rather than how well the box fits it (training.calibration), on
+validation sequences cut into windows as a running node cuts them (120 s). The new checkpoint has the same tensors; its decode settings carry the map,
 and its JSON a `calibration` record of what it was fitted on and the ECE before and after.
 """
 
@@ -20,7 +21,7 @@ from p2r_ros.training.calibration import Reliability, fit_calibration, reliabili
 from p2r_ros.training.evaluation import detect, evaluation_examples, ground_truth
 from p2r_ros.training.validation import load_part
 
-IOU = 0.25
+IOU = 0.1  # a box "is at an object" when it overlaps one by 0.1: not a stray (training.takes)
 MIN_OBJECTNESS = 0.1  # proposals below it are the thousands nobody sees; they would swamp the fit
 
 
