@@ -5,9 +5,10 @@ unlike its training batches; the node thresholds it, so a score that overstates 
 boxes the threshold was meant to keep back. The calibration is a logistic map of the (gated)
 objectness, fitted by maximum likelihood to whether each kept proposal matches a true object at
 IoU 0.1, the overlap below which a box is a stray (training.takes), so that the score says
-whether something is there rather than how well the box fits it (training.calibration), on
-validation sequences cut into windows as a running node cuts them (120 s). The new checkpoint has the same tensors; its decode settings carry the map,
-and its JSON a `calibration` record of what it was fitted on and the ECE before and after.
+whether something is there rather than how well the box fits it (training.calibration). It is
+fitted on validation sequences cut into windows as a running node cuts them (120 s). The new
+checkpoint has the same tensors; its decode settings carry the map, and its JSON a
+`calibration` record of what it was fitted on and the ECE before and after.
 """
 
 import dataclasses
