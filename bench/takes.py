@@ -4,10 +4,11 @@ Single-interaction takes: --seconds of a sequence centred on one target interact
 other target in them; free takes: as long, using nothing. Printed for both predictors: the
 take-level scores of the real-take comparison in docs/MODEL.md (class-agnostic AP@0.25, takes
 with a box of IoU >= 0.25, seated takes with a seat-class box under the pelvis, stray boxes per
-take, boxes per minute where nothing is used), optionally with 5 cm joint noise or a lower rate.
+take, boxes per minute where nothing is used), optionally with 5 cm joint noise or a lower
+rate (at most the stored 5 Hz: subsampling can only slow a source down).
 
     OMP_NUM_THREADS=2 .venv/bin/python bench/takes.py --data data/generated/v2 --split s1/test \
-        [--every 2] [--noise 0.05] [--rate 7.5]
+        [--every 2] [--noise 0.05] [--rate 2.5]
 """
 
 import numpy as np
@@ -27,7 +28,11 @@ def main() -> None:
     parser.add_argument('--rate', type=float, help='source rate, Hz (default: as stored)')
     args, predictor, samples = parse_part(parser)
     torch.set_num_threads(1)
-    samples = [degrade(s, args.noise, args.rate, np.random.default_rng(s.sequence_id)) for s in samples]
+    try:
+        samples = [degrade(s, args.noise, args.rate, np.random.default_rng(s.sequence_id))
+                   for s in samples]
+    except ValueError as error:
+        parser.error(str(error))
     single, free = cut_takes(samples, args.seconds)
     print(f'{len(single)} single-interaction takes and {len(free)} free takes of {args.seconds:g} s '
           f'from {len(samples)} sequences of {args.split}; noise {args.noise:g} m, rate '

@@ -86,6 +86,8 @@ def degrade(sample: Sample, noise_m: float = 0.0, rate: float | None = None,
     """The sample as a worse source records it: every `fps / rate`-th frame kept (a lower rate;
     labels follow), then Gaussian joint noise of std noise_m.
     """
+    if rate is not None and not 0.0 < rate <= sample.fps:
+        raise ValueError(f'a source rate must be in (0, {sample.fps:g}] Hz, the stored rate; got {rate}')
     step = 1 if rate is None else max(int(round(sample.fps / rate)), 1)
     joints = sample.joints[::step].astype(np.float64)
     if noise_m > 0.0:

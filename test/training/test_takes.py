@@ -73,3 +73,5 @@ def test_degrade_lowers_the_rate_and_adds_noise(sample_30hz):
     np.testing.assert_array_equal(worse.active_item, sample_30hz.active_item[::4])
     error = worse.joints - sample_30hz.joints[::4]
     assert 0.045 < error.std() < 0.055
+    with pytest.raises(ValueError, match=r'in \(0, 30\] Hz'):
+        degrade(sample_30hz, rate=60.0)
