@@ -12,6 +12,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from p2r_ros.synth.behaviour import LATEST
 from p2r_ros.synth.dataset import default_options, generate_dataset
 
 
@@ -20,12 +21,14 @@ def main() -> None:
     parser.add_argument('--sequences', type=int, default=1000)
     parser.add_argument('--workers', type=int, default=2)
     parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--behaviour', type=int, default=LATEST, help=f'profile (default {LATEST})')
     parser.add_argument('--out', help='keep the dataset here (default: a temporary directory)')
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(args.out) if args.out else Path(tmp) / 'data'
         start = time.perf_counter()
-        manifest = generate_dataset(out, default_options(args.sequences, seed=args.seed),
+        manifest = generate_dataset(out, default_options(args.sequences, seed=args.seed,
+                                                              behaviour_version=args.behaviour),
                                     workers=args.workers, force=bool(args.out))
         elapsed = time.perf_counter() - start
     counts = manifest['counts']

@@ -58,11 +58,11 @@ def stamped(payload: bytes, stamp_ns: int) -> bytes:
 
 
 def motion(seed: int = 5) -> np.ndarray:
-    """A generated sequence's joints at 30 fps, to loop over."""
+    """A generated sequence's joints at 30 fps, to loop over (profile 1: busy with interactions)."""
     out = Path('/tmp') / f'p2r_bench_node_{seed}'
     if not (out / 'manifest.json').exists():
-        generate_dataset(out, default_options(1, rooms=1, seed=seed, fps=30.0), workers=1,
-                         progress=False, force=True)
+        generate_dataset(out, default_options(1, rooms=1, seed=seed, fps=30.0, behaviour_version=1),
+                         workers=1, progress=False, force=True)
     sample = open_dataset(out)[0]
     return sample.joints
 

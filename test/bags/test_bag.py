@@ -307,7 +307,9 @@ def test_resample_irregular_stamps_and_bad_rates():
 @pytest.fixture(scope='module')
 def dataset_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp('gen') / 'data'
-    generate_dataset(out, default_options(1, rooms=1, seed=4), workers=1, progress=False)
+    # Profile 1: a sequence that uses several targets, the ground truth the bag carries.
+    generate_dataset(out, default_options(1, rooms=1, seed=4, behaviour_version=1), workers=1,
+                     progress=False)
     return out
 
 
