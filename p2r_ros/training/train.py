@@ -188,7 +188,7 @@ def train(data: str | Path, preset: str, out: str | Path, split_level: str = 's1
     label_weights = class_weights([targets[name] for name in CLASSES], spec.loss.class_balance).to(device)
     examples = ExampleSet(train_samples, spec.model.num_frames, AugmentConfig(), seed)
     sampler = DistributedSampler(examples, world, rank, seed=seed) if world > 1 else None
-    val_examples = evaluation_examples(val_samples, spec.model.num_frames)
+    val_examples = validation_examples(val_samples, spec.model.num_frames)
     val_truth = ground_truth(val_examples)
     if rank == 0:
         print(f'P2R-Net {preset}: {count_parameters(model):,} parameters, {len(train_samples)} '
@@ -220,6 +220,14 @@ def train(data: str | Path, preset: str, out: str | Path, split_level: str = 's1
     if world > 1:
         dist.destroy_process_group()
     return history[-1] if history else {}
+
+
+def validation_examples(samples: list[Sample], num_frames: int) -> list[dict[str, np.ndarray]]:
+    """The validation view: each sequence cut to one window of the longest training length (the
+    node's 120 s) as the node cuts it, so that the best epoch is the best on the windows users send.
+    """
+    return evaluation_examples(samples, num_frames,
+                               AugmentConfig.node_window(AugmentConfig().window_s[1]))
 
 
 def _load_init(model: P2RNet, init: str | Path, preset: str) -> None:

@@ -187,3 +187,17 @@ def test_calibrate_writes_a_checkpoint_with_the_fitted_map(tiny_data, tmp_path, 
     assert main(['calibrate', '--checkpoint', str(out), '--data', str(tiny_data),
                  '--out', str(out)]) == 1
     assert 'would overwrite the checkpoint it calibrates' in capsys.readouterr().err
+
+
+def test_validation_sees_each_sequence_as_one_node_window(tiny_data):
+    from p2r_ros.training.evaluation import evaluation_examples
+    from p2r_ros.training.train import validation_examples
+
+    samples = list(open_dataset(tiny_data))
+    cut = validation_examples(samples, 32)
+    whole = evaluation_examples(samples, 32)
+    for sample, a, b in zip(samples, cut, whole, strict=True):
+        seconds = len(sample.joints) / sample.fps
+        # A sequence within 120 s is seen whole; a longer one as 120 s of it.
+        assert np.array_equal(a['joints'], b['joints']) == (seconds <= 120.0)
+    assert any(len(s.joints) / s.fps > 120.0 for s in samples)
