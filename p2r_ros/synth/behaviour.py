@@ -47,7 +47,7 @@ class Behaviour:
         """Whether sequences stop where there is nothing to use."""
         return self.pause_rate > 0.0
 
-    def target_cap(self, max_targets: int, rng: np.random.Generator) -> int | None:
+    def target_cap(self, rng: np.random.Generator) -> int | None:
         """The most interactions this sequence may have, or None for the VirtualHome count."""
         if self.target_mix[-1] == 1.0:  # always the VirtualHome count: nothing to draw
             return None
@@ -67,8 +67,12 @@ class Behaviour:
         """A seated or lying interaction held from seconds to minutes (log-uniform)."""
         if kind not in self.seated_s:
             return duration_s
-        low, high = self.seated_s[kind]
-        return float(np.exp(rng.uniform(np.log(low), np.log(high))))
+        return log_uniform(rng, *self.seated_s[kind])
+
+
+def log_uniform(rng: np.random.Generator, low: float, high: float) -> float:
+    """A duration drawn uniformly in log between low and high: seconds and minutes alike."""
+    return float(np.exp(rng.uniform(np.log(low), np.log(high))))
 
 
 VIRTUALHOME = Behaviour(

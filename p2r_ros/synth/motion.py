@@ -302,7 +302,7 @@ def _approach(body: Body, stance: Stance, spec: InteractionSpec, rng: np.random.
 def _interact(body: Body, stance: Stance, spec: InteractionSpec, rng: np.random.Generator,
               fps: float, style: Behaviour) -> tuple[Chunk, Stance]:
     if spec.kind == PAUSE:
-        return replace(_idle(body, stance, spec.duration_s, rng, fps), item=spec.item_index), stance
+        return _idle(body, stance, spec.duration_s, rng, fps), stance  # perform labels it
     if spec.kind in REACH_KINDS:
         return _reach(body, stance, spec, rng, fps)
     return _seated(body, stance, spec, rng, fps, style)

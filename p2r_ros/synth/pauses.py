@@ -12,7 +12,7 @@ it like any interaction and no box is ever made of it:
 import numpy as np
 
 from p2r_ros.core.actions import GRAB
-from p2r_ros.synth.behaviour import Behaviour
+from p2r_ros.synth.behaviour import Behaviour, log_uniform
 from p2r_ros.synth.furniture import standable
 from p2r_ros.synth.navigation import Navigator
 from p2r_ros.synth.scene import InteractionSpec, Room
@@ -33,9 +33,7 @@ def pause_spec(room: Room, nav: Navigator, kind: str, style: Behaviour,
         yaw = float(rng.uniform(-np.pi, np.pi))
         facing = np.array([np.cos(yaw), np.sin(yaw)])
         if kind == 'stand':
-            low, high = style.pause_s
-            duration = float(np.exp(rng.uniform(np.log(low), np.log(high))))
-            return _spec(PAUSE, spot, yaw, np.r_[spot, 1.0], duration)
+            return _spec(PAUSE, spot, yaw, np.r_[spot, 1.0], log_uniform(rng, *style.pause_s))
         if kind == 'floor_pick':
             contact = np.r_[spot + facing * rng.uniform(0.35, 0.5), rng.uniform(0.02, 0.1)]
             if _clear(room, contact[None, :2]):
@@ -52,8 +50,7 @@ def pause_spec(room: Room, nav: Navigator, kind: str, style: Behaviour,
             side = np.array([-facing[1], facing[0]]) * rng.choice([-1.0, 1.0])
             stand = spot + side * _SIT_ASIDE
             if _clear(room, body) and nav.reachable(stand) and _clear(room, stand[None]):
-                low, high = style.seated_s.get('lie', (8.0, 60.0))
-                duration = float(np.exp(rng.uniform(np.log(low), np.log(high))))
+                duration = log_uniform(rng, *style.seated_s.get('lie', (8.0, 60.0)))
                 return _spec('lie', stand, yaw, np.r_[spot, 0.0], duration,
                              seat=np.r_[spot, 0.0], head=spot + facing * 0.6)
         else:

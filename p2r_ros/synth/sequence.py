@@ -127,7 +127,7 @@ def _plan_legs(
     room: Room, nav: Navigator, rng: np.random.Generator, max_targets: int, style: Behaviour,
 ) -> list[tuple[np.ndarray, InteractionSpec]] | None:
     specs = plan_script(room, nav, rng, max_targets=max_targets,
-                        cap=style.target_cap(max_targets, rng))
+                        cap=style.target_cap(rng))
     if style.has_pauses:
         specs = [replace(spec, duration_s=style.redraw_duration(spec.kind, spec.duration_s, rng))
                  if spec.is_target else spec for spec in specs]

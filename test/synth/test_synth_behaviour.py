@@ -112,7 +112,7 @@ def test_a_floor_lie_clears_every_footprint():
 def test_profile_1_draws_no_pause_and_no_profile_2_furniture():
     room = generate_room('k', np.random.default_rng(9), 'kitchen', style=VIRTUALHOME)
     assert not any(i.label == 'chair' and i.box[3] < STOOL_DEPTH for i in room.items)
-    assert VIRTUALHOME.target_cap(10, np.random.default_rng(0)) is None
+    assert VIRTUALHOME.target_cap(np.random.default_rng(0)) is None
     assert not VIRTUALHOME.has_pauses
 
 
