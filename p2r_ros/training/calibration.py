@@ -82,20 +82,14 @@ def box_hits(detections: Sequence[ScoredBoxes], ground_truth: Sequence[GroundTru
 def slot_hits(detections: Sequence[Detections], ground_truth: Sequence[GroundTruth],
               iou_threshold: float) -> tuple[np.ndarray, np.ndarray]:
     """(objectness, hits) of every proposal slot that decoding kept, once per slot (evaluate
-    mode emits a copy per class): hit = it matches some true object, whatever its class, matched
-    greedily by objectness as AP matches. What the objectness calibration is fitted to.
+    mode emits a copy per class): box_hits of the slots scored by their objectness, whatever
+    their class. What the objectness calibration is fitted to.
     """
-    if len(detections) != len(ground_truth):
-        raise ValueError(f'{len(detections)} detection samples for {len(ground_truth)} ground-truth samples')
-    values, hits = [], []
-    for det, gt in zip(detections, ground_truth, strict=True):
+    slots = []
+    for det in detections:
         _, first = np.unique(det.slots, return_index=True)
-        boxes, objectness = det.boxes[first], det.objectness[first]
-        agnostic = ScoredBoxes(boxes, np.zeros(len(first), int), objectness)
-        hits.append(true_positives(agnostic, GroundTruth(gt.boxes, np.zeros(len(gt.boxes), int)),
-                                   iou_threshold))
-        values.append(objectness)
-    return np.concatenate(values or [np.zeros(0)]), np.concatenate(hits or [np.zeros(0, bool)])
+        slots.append(ScoredBoxes(det.boxes[first], det.labels[first], det.objectness[first]))
+    return box_hits(slots, ground_truth, iou_threshold, class_agnostic=True)
 
 
 def fit_calibration(p: np.ndarray, hits: np.ndarray, iterations: int = 50) -> tuple[float, float]:

@@ -52,6 +52,18 @@ def footprint_distances(point: np.ndarray, boxes: np.ndarray) -> np.ndarray:
     return distance_to_boxes(np.array([[point[0], point[1], 0.0]]), flat)[0]
 
 
+def seat_under(point: np.ndarray, layout: Layout) -> Box | None:
+    """The best-scored seat-class box of a layout whose footprint lies within UNDER_PELVIS of
+    an xy point (a mean pelvis), or None.
+    """
+    seats = [b for b in layout.boxes if b.label in SEAT_CLASSES]
+    if not seats:
+        return None
+    near = footprint_distances(point, np.stack([b.as_array() for b in seats])) <= UNDER_PELVIS
+    return max((b for b, ok in zip(seats, near, strict=True) if ok), key=lambda b: b.score,
+               default=None)
+
+
 @dataclass(frozen=True)
 class StopReading:
     """One stop and the box of the layout whose footprint is nearest its mean pelvis position."""
@@ -83,11 +95,9 @@ def read_stops(trajectory: Trajectory, layout: Layout, speed: float = 0.15,
         mean = pelvis[first:end].mean(axis=0)
         distances = footprint_distances(mean, boxes)
         k = int(np.argmin(distances))
-        seats = [layout.boxes[i] for i in np.flatnonzero(distances <= UNDER_PELVIS)
-                 if layout.boxes[i].label in SEAT_CLASSES]
         readings.append(StopReading(first / fps, end / fps, mean, float(pelvis[first:end, 2].min()),
                                     layout.boxes[k], float(distances[k]),
                                     float(np.linalg.norm(boxes[k, :2] - mean[:2])),
                                     bool(sitting[first:end].mean() >= 0.5),
-                                    max(seats, key=lambda b: b.score, default=None)))
+                                    seat_under(mean, layout)))
     return readings

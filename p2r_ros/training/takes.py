@@ -31,7 +31,7 @@ from p2r_ros.core.trajectory import Trajectory
 from p2r_ros.training import metrics
 from p2r_ros.training.compare import LayoutPredictor
 from p2r_ros.training.data import Sample
-from p2r_ros.training.stops import UNDER_PELVIS, footprint_distances
+from p2r_ros.training.stops import seat_under
 
 SEATED_USES = ('sit', 'lie', 'type')
 
@@ -139,9 +139,5 @@ def _predict(predictor: LayoutPredictor, take: Take) -> Layout:
 def _seat_under_pelvis(take: Take, layout: Layout, threshold: float) -> bool:
     """A seat-class box scored >= threshold under the mean pelvis of the frames using the seat."""
     using = take.sample.active_item[take.first:take.end] == take.item
-    pelvis = take.joints[using, ROOT].astype(np.float64).mean(axis=0)
-    seats = [b for b in layout.boxes if b.label in SEAT_CLASSES and b.score >= threshold]
-    if not seats:
-        return False
-    distances = footprint_distances(pelvis, np.stack([b.as_array() for b in seats]))
-    return bool((distances <= UNDER_PELVIS).any())
+    seat = seat_under(take.joints[using, ROOT].astype(np.float64).mean(axis=0), layout)
+    return seat is not None and seat.score >= threshold
