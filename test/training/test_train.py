@@ -12,17 +12,7 @@ from p2r_ros.core.trajectory import Trajectory
 from p2r_ros.inference.checkpoint import load_checkpoint, save_checkpoint
 from p2r_ros.inference.predictor import DEFAULT_WEIGHTS, Predictor
 from p2r_ros.model import P2RNetConfig
-from p2r_ros.synth.dataset import default_options, generate_dataset
 from p2r_ros.training.data import open_dataset
-
-
-@pytest.fixture(scope='module')
-def tiny_data(tmp_path_factory):
-    out = tmp_path_factory.mktemp('train') / 'data'
-    # Profile 1: every sequence uses several targets, so one epoch already finds some of them.
-    generate_dataset(out, default_options(24, rooms=6, seed=3, behaviour_version=1), workers=1,
-                     progress=False)
-    return out
 
 
 def test_train_writes_checkpoints_and_resumes(tiny_data, tmp_path):

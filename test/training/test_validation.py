@@ -7,7 +7,6 @@ import pytest
 
 from p2r_ros.inference.predictor import DEFAULT_WEIGHTS
 from p2r_ros.inference.preprocess import model_input
-from p2r_ros.synth.dataset import default_options, generate_dataset
 from p2r_ros.training.augment import AugmentConfig
 from p2r_ros.training.data import Sample, open_dataset
 from p2r_ros.training.evaluation import evaluation_examples
@@ -36,14 +35,6 @@ def standing_sample(frames: int = 50) -> Sample:
                   furniture_boxes=boxes, furniture_labels=['chair'], target_items=np.array([0]),
                   target_interactions=['sit'], body_height=1.7)
 
-
-@pytest.fixture(scope='module')
-def tiny_data(tmp_path_factory):
-    out = tmp_path_factory.mktemp('validation') / 'data'
-    # Profile 1: every sequence uses several targets, so one epoch already finds some of them.
-    generate_dataset(out, default_options(24, rooms=6, seed=3, behaviour_version=1), workers=1,
-                     progress=False)
-    return out
 
 
 @pytest.fixture
