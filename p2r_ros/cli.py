@@ -278,8 +278,8 @@ def build_parser() -> argparse.ArgumentParser:
                           'through in one sequence (default 1)')
     gen.add_argument('--behaviour', type=int, choices=sorted(PROFILES), default=LATEST,
                      help='behaviour profile: 1 rebuilds the first datasets (every stop an '
-                          'interaction), 2 adds pauses, varied seating and sparse rooms '
-                          f'(default {LATEST}; docs/DATASET.md)')
+                          'interaction), 2 adds pauses, varied seating and sparse rooms, 3 adds '
+                          f'squats and high reaches (default {LATEST}; docs/DATASET.md)')
     gen.add_argument('--force', action='store_true', help='replace a non-empty output directory')
     gen.add_argument('--quiet', action='store_true', help='no progress bar')
     gen.set_defaults(run=_generate)
@@ -306,7 +306,9 @@ def build_parser() -> argparse.ArgumentParser:
         description='Train a model preset; validation mAP after every epoch, best and last'
                     ' checkpoints (safetensors + JSON) in --out. CUDA when available; torchrun'
                     ' for several GPUs.')
-    tr.add_argument('--data', required=True, help='dataset directory (p2r generate)')
+    tr.add_argument('--data', required=True, action='append',
+                    help='dataset directory (p2r generate); repeat it to train on several '
+                         'datasets pooled, each by its own split')
     tr.add_argument('--preset', default='small', help='model preset: small (default) or paper')
     tr.add_argument('--out', required=True, help='run directory, e.g. runs/NAME')
     tr.add_argument('--split', default='s1', help='split level to train on: s1 (default) or s2')
@@ -317,8 +319,10 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument('--lr', type=float, help="starting learning rate (default: the preset's); "
                                              'e.g. a fine-tune from --init without the 1e-3 epochs')
     tr.add_argument('--seed', type=int, default=0, help='random seed')
-    tr.add_argument('--max-train', type=int, help='use at most this many training sequences')
-    tr.add_argument('--max-val', type=int, help='use at most this many validation sequences')
+    tr.add_argument('--max-train', type=int,
+                    help='use at most this many training sequences of each dataset')
+    tr.add_argument('--max-val', type=int,
+                    help='use at most this many validation sequences of each dataset')
     tr.add_argument('--workers', type=int, default=0, help='data loader processes (default 0)')
     tr.add_argument('--quiet', action='store_true', help='no progress bars')
     tr.set_defaults(run=_train)

@@ -10,6 +10,9 @@ INTERACTIONS: tuple[str, ...] = (
 )
 GRAB = 'grab'
 
-# Per-frame action labels. 'walk' and 'idle' happen between interactions.
-ACTIONS: tuple[str, ...] = ('idle', 'walk', *INTERACTIONS, GRAB)
+# Squats (one or several, hands free) use nothing either; appended, so older ids keep their meaning.
+SQUAT = 'squat'
+
+# Per-frame action labels. 'walk', 'idle' and 'squat' happen between interactions.
+ACTIONS: tuple[str, ...] = ('idle', 'walk', *INTERACTIONS, GRAB, SQUAT)
 ACTION_INDEX: dict[str, int] = {name: i for i, name in enumerate(ACTIONS)}

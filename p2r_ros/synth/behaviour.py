@@ -8,25 +8,30 @@ with no, one, a few or many interactions, pauses with no object (standing, phone
 turning on the spot, picking something off the floor, sitting or lying on the floor), seats held
 for seconds to minutes with reclined trunks and hands anywhere, slower sit-to-stand, lying on the
 side, and rooms from sparse to full with stools, low benches and long sofas. The figures are
-those of docs/DATASET.md's sources (design/GENERATOR_FACTS.md).
+those of docs/DATASET.md's sources (design/GENERATOR_FACTS.md). Profile 3 is profile 2 with more
+of the motion that looks like a seat and is none: squats on the spot (the pelvis as low as on a
+bench, but over the feet) and reaches up into free space, and a few more pauses per interaction.
 
-Profile 1 stays exactly reproducible: its code paths draw the same random numbers as before
-profile 2 existed, so `--behaviour 1` rebuilds an old dataset byte for byte.
+Every profile stays exactly reproducible: its code paths draw the same random numbers as before
+the later profiles existed, so `--behaviour 1` or `2` rebuilds an old dataset byte for byte.
 """
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
 # What a non-interaction stop is (p2r_ros.synth.pauses): standing, facing anywhere (turning on the
 # spot, looking around, a phone in the hand), picking something off the floor, sitting or lying
-# on it.
-PAUSE_KINDS: tuple[str, ...] = ('stand', 'floor_pick', 'floor_sit', 'floor_lie')
+# on it, squatting, reaching up where there is no furniture. Kinds are only ever appended: a
+# profile's zero weights for later kinds leave its random draws as they were.
+PAUSE_KINDS: tuple[str, ...] = ('stand', 'floor_pick', 'floor_sit', 'floor_lie', 'squat',
+                                'reach_high')
 
 
 @dataclass(frozen=True)
 class Behaviour:
-    """The knobs one generator profile turns; see the module docstring for the two profiles."""
+    """The knobs one generator profile turns; see the module docstring for the profiles."""
 
     version: int
     # Probabilities of a sequence's interaction count being 0, 1, 2-3 or the VirtualHome count.
@@ -41,6 +46,7 @@ class Behaviour:
     side_lying_p: float  # share of lying on the side rather than the back
     seated_hands_p: tuple[float, float, float, float]  # thighs, lap, phone at the chest, armrests
     sparse_room_p: float  # share of rooms that get only the least of every optional object
+    furniture: int  # the key of the furniture table rooms draw from (synth.furniture.TABLES)
 
     @property
     def has_pauses(self) -> bool:
@@ -76,19 +82,22 @@ def log_uniform(rng: np.random.Generator, low: float, high: float) -> float:
 
 
 VIRTUALHOME = Behaviour(
-    version=1, target_mix=(0.0, 0.0, 0.0, 1.0), pause_rate=0.0, pause_weights=(1.0, 0, 0, 0),
+    version=1, target_mix=(0.0, 0.0, 0.0, 1.0), pause_rate=0.0, pause_weights=(1.0, 0, 0, 0, 0, 0),
     pause_s=(1.0, 1.0), seated_s={}, sit_down_s=(1.1, 1.6), stand_up_s=(1.0, 1.5),
     recline=(0.0, 0.0), side_lying_p=0.0, seated_hands_p=(1.0, 0.0, 0.0, 0.0),
-    sparse_room_p=0.0)
+    sparse_room_p=0.0, furniture=1)
 
 HOUSEHOLD = Behaviour(
     version=2, target_mix=(0.12, 0.25, 0.25, 0.38), pause_rate=1.2,
-    pause_weights=(0.55, 0.2, 0.12, 0.13), pause_s=(2.0, 40.0),
+    pause_weights=(0.55, 0.2, 0.12, 0.13, 0.0, 0.0), pause_s=(2.0, 40.0),
     seated_s={'sit': (3.0, 75.0), 'lie': (8.0, 75.0), 'type': (5.0, 60.0)},
     sit_down_s=(1.0, 2.5), stand_up_s=(1.0, 2.5), recline=(0.0, 0.52), side_lying_p=0.4,
-    seated_hands_p=(0.4, 0.25, 0.2, 0.15), sparse_room_p=0.35)
+    seated_hands_p=(0.4, 0.25, 0.2, 0.15), sparse_room_p=0.35, furniture=2)
 
-PROFILES: dict[int, Behaviour] = {b.version: b for b in (VIRTUALHOME, HOUSEHOLD)}
+ACTIVE_HOUSEHOLD = dataclasses.replace(
+    HOUSEHOLD, version=3, pause_rate=1.5, pause_weights=(0.38, 0.14, 0.1, 0.1, 0.18, 0.1))
+
+PROFILES: dict[int, Behaviour] = {b.version: b for b in (VIRTUALHOME, HOUSEHOLD, ACTIVE_HOUSEHOLD)}
 LATEST = max(PROFILES)
 
 

@@ -12,7 +12,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from p2r_ros.core.actions import ACTION_INDEX, GRAB, INTERACTIONS
+from p2r_ros.core.actions import ACTION_INDEX, GRAB, INTERACTIONS, SQUAT
 from p2r_ros.core.geometry import wrap_angle
 from p2r_ros.core.skeleton import JOINT_INDEX
 from p2r_ros.synth.behaviour import VIRTUALHOME, Behaviour
@@ -107,7 +107,7 @@ def _vector(value: object, size: int, name: str) -> np.ndarray:
 def _check_spec(spec: object, index: int) -> None:
     if not isinstance(spec, InteractionSpec):
         raise ValueError(f'leg {index}: spec must be an InteractionSpec, got {type(spec)}')
-    if spec.kind not in (*INTERACTIONS, GRAB, PAUSE):
+    if spec.kind not in (*INTERACTIONS, GRAB, PAUSE, SQUAT):
         raise ValueError(f'leg {index}: unknown interaction kind {spec.kind!r}')
     if not isinstance(spec.item_index, int | np.integer) or not -1 <= spec.item_index < 2 ** 15:
         raise ValueError(f'leg {index}: item_index must be an int16 index, got '
@@ -225,6 +225,46 @@ def _idle(body: Body, stance: Stance, duration: float, rng: np.random.Generator,
     return Chunk(c, 'idle')
 
 
+def _squat(body: Body, stance: Stance, duration: float, rng: np.random.Generator,
+           fps: float) -> Chunk:
+    """Squats on the spot, hands free: as many repetitions as fit in `duration`.
+
+    Each goes down to a pelvis 0.35-0.6 m above the floor and back up in 1.1-3 s (HDM05's
+    squats take 1.1-1.6 s), with a hold of up to a second at the bottom. The body stays balanced
+    over the feet, not behind them as on a seat: the pelvis goes back by a tenth to a quarter of
+    its drop while the trunk leans forward, the arms come forward (or the hands to the hips), and
+    the heels of most people rise at the bottom.
+    """
+    t = _times(duration, fps)
+    c = standing(body, stance, len(t))
+    depth = body.pelvis_height - rng.uniform(0.35, 0.6)
+    period, hold = rng.uniform(1.1, 3.0), rng.uniform(0.0, 1.0)
+    reps = max(int((t[-1] - 0.4) // (period + hold)), 1)
+    down = np.zeros_like(t)
+    for rep in range(reps):
+        start = 0.2 + rep * (period + hold)
+        down += pulse(t, start, start + 0.5 * period, start + 0.5 * period + hold,
+                      start + period + hold)
+    forward = _facing(stance.yaw)
+    lean = rng.uniform(0.35, 0.75)
+    c.root[:, :2] -= np.outer(depth * rng.uniform(0.1, 0.25) * down, forward)
+    c.root[:, 2] -= depth * down
+    c.pitch = lean * 0.6 * down
+    c.spine[:, 0] += lean * 0.4 * down
+    arms_forward = rng.random() < 0.7
+    held = arm_targets(body, np.full(2, 1.45 if arms_forward else 0.1),
+                       np.full(2, 0.2 if arms_forward else 2.0), body.arm_abduction,
+                       0.0 if arms_forward else -0.6)
+    c.wrist_rel += down[:, None, None] * (held - rest_arms(body, False))[None]
+    if rng.random() < 0.6:
+        for s in (0, 1):
+            c.ankle[:, s], c.toe[:, s] = heel_raised(body, s, stance.feet[s], stance.feet_yaw[s],
+                                                     rng.uniform(0.2, 0.6) * down)
+    head, _ = _fidget(body, rng, t)
+    c.head += 0.5 * head - 0.3 * lean * down[:, None] * np.array([1.0, 0.0])
+    return Chunk(c, SQUAT)
+
+
 def _arm_gesture(body: Body, rng: np.random.Generator, t: np.ndarray) -> np.ndarray:
     """(T, 2, 3) offsets that take the relaxed arms to a held pose and back.
 
@@ -269,7 +309,7 @@ def _stand_off(body: Body, rng: np.random.Generator) -> float:
 def _approach(body: Body, stance: Stance, spec: InteractionSpec, rng: np.random.Generator,
               fps: float) -> tuple[list[Chunk], Stance]:
     """Step (and turn) from the end of the walk to where the interaction starts, facing it."""
-    if spec.kind == PAUSE:  # turn on the spot to face wherever the pause faces
+    if spec.kind in (PAUSE, SQUAT):  # turn on the spot to face wherever the pause faces
         return shuffle(body, stance, np.asarray(spec.stand_xy, dtype=np.float64), spec.facing_yaw,
                        rng, fps)
     if spec.kind in ('sit', 'type'):
@@ -303,6 +343,8 @@ def _interact(body: Body, stance: Stance, spec: InteractionSpec, rng: np.random.
               fps: float, style: Behaviour) -> tuple[Chunk, Stance]:
     if spec.kind == PAUSE:
         return _idle(body, stance, spec.duration_s, rng, fps), stance  # perform labels it
+    if spec.kind == SQUAT:
+        return _squat(body, stance, spec.duration_s, rng, fps), stance
     if spec.kind in REACH_KINDS:
         return _reach(body, stance, spec, rng, fps)
     return _seated(body, stance, spec, rng, fps, style)

@@ -6,12 +6,15 @@ it like any interaction and no box is ever made of it:
   idle's weight shifts, head turns and held arm poses (a phone in the hand);
 - floor_pick: a 'grab' at a point on the floor in front of the feet (a squat or a stoop);
 - floor_sit / floor_lie: 'sit' or 'lie' with the seat on the floor, in a spot where the whole body
-  clears the furniture and the walls.
+  clears the furniture and the walls;
+- squat: one or several squats on the spot, the pelvis as low as on a low bench but over the feet;
+- reach_high: a 'grab' at a point 1.6-2.0 m up in front of the person, where no furniture stands
+  (a shelf the data does not have, a light bulb, a curtain).
 """
 
 import numpy as np
 
-from p2r_ros.core.actions import GRAB
+from p2r_ros.core.actions import GRAB, SQUAT
 from p2r_ros.synth.behaviour import Behaviour, log_uniform
 from p2r_ros.synth.furniture import standable
 from p2r_ros.synth.navigation import Navigator
@@ -19,8 +22,11 @@ from p2r_ros.synth.scene import InteractionSpec, Room
 
 PAUSE = 'idle'  # the action and spec kind of a stand-still pause
 _TRIES = 24
-_FLOOR_PICK_S = (2.0, 5.0)
+_PICK_S = (2.0, 5.0)
 _FLOOR_SIT_S = (6.0, 40.0)
+_SQUAT_REPS = (1, 8)
+_SQUAT_REP_S = (1.5, 3.5)  # one squat and its hold at the bottom (motion._squat)
+_HIGH_REACH = (1.6, 2.0)  # m above the floor
 _BODY_EXTENT = (-1.05, 0.8)  # m along a lying body from its pelvis: feet to the top of the head
 _SIT_ASIDE = 0.55  # m from a floor-lying pelvis to where the person stands before sitting down
 
@@ -37,7 +43,7 @@ def pause_spec(room: Room, nav: Navigator, kind: str, style: Behaviour,
         if kind == 'floor_pick':
             contact = np.r_[spot + facing * rng.uniform(0.35, 0.5), rng.uniform(0.02, 0.1)]
             if _clear(room, contact[None, :2]):
-                return _spec(GRAB, spot, yaw, contact, rng.uniform(*_FLOOR_PICK_S))
+                return _spec(GRAB, spot, yaw, contact, rng.uniform(*_PICK_S))
         elif kind == 'floor_sit':
             seat = spot + facing * 0.3  # the pelvis goes back from the feet onto the floor
             legs = seat - facing * np.linspace(0.0, 0.9, 6)[:, None]  # legs out in front
@@ -53,6 +59,13 @@ def pause_spec(room: Room, nav: Navigator, kind: str, style: Behaviour,
                 duration = log_uniform(rng, *style.seated_s.get('lie', (8.0, 60.0)))
                 return _spec('lie', stand, yaw, np.r_[spot, 0.0], duration,
                              seat=np.r_[spot, 0.0], head=spot + facing * 0.6)
+        elif kind == 'squat':
+            reps = int(rng.integers(_SQUAT_REPS[0], _SQUAT_REPS[1] + 1))
+            return _spec(SQUAT, spot, yaw, np.r_[spot, 0.5], reps * rng.uniform(*_SQUAT_REP_S))
+        elif kind == 'reach_high':
+            contact = np.r_[spot + facing * rng.uniform(0.3, 0.45), rng.uniform(*_HIGH_REACH)]
+            if _clear(room, contact[None, :2]):
+                return _spec(GRAB, spot, yaw, contact, rng.uniform(*_PICK_S))
         else:
             raise ValueError(f'unknown pause kind {kind!r}')
     return None

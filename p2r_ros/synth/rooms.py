@@ -333,7 +333,7 @@ class _Furnisher:
     def __init__(self, layout: _Layout, kind: str, rng: np.random.Generator,
                  style: Behaviour) -> None:
         self.layout, self.kind, self.rng = layout, kind, rng
-        self.entries = _entries(kind, style.version)
+        self.entries = _entries(kind, style.furniture)
         # A sparse room gets the least of everything: a chair with no desk, a sofa with no TV.
         self.sparse = style.sparse_room_p > 0.0 and bool(rng.random() < style.sparse_room_p)
 

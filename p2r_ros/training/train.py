@@ -13,6 +13,7 @@ import math
 import os
 import time
 from collections import Counter
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -67,13 +68,26 @@ def target_class_sizes(samples: list[Sample], templates: int) -> np.ndarray:
 
 
 def checkpoint_meta(preset: str, model_config: P2RNetConfig, train_config: TrainConfig,
-                    loss_config: LossConfig, decode_config: DecodeConfig, data: Path,
-                    split_level: str, data_info: dict, extra: dict) -> dict:
+                    loss_config: LossConfig, decode_config: DecodeConfig, split_level: str,
+                    data_info: dict, extra: dict) -> dict:
     """The JSON half of a checkpoint (docs/ARCHITECTURE.md §4.5)."""
     return {'preset': preset, 'model': asdict(model_config), 'train': asdict(train_config),
             'loss': asdict(loss_config), 'decode': asdict(decode_config),
-            'data': {'path': str(data), 'split': split_level, **data_info},
+            'data': {'split': split_level, **data_info},
             **extra}
+
+
+def _split_samples(datasets: list[Path], part: str, limit: int | None) -> tuple[list[Sample],
+                                                                                list[int]]:
+    """The samples of one split part of every dataset, at most `limit` from each, and the count
+    each dataset gave.
+    """
+    samples, counts = [], []
+    for root in datasets:
+        taken = list(open_dataset(root, part))[:limit]
+        samples += taken
+        counts.append(len(taken))
+    return samples, counts
 
 
 def _distributed() -> tuple[int, int, torch.device]:
@@ -125,25 +139,37 @@ class _RunSpec:
     train: TrainConfig
     loss: LossConfig
     decode: DecodeConfig
-    data: Path
     split_level: str
     data_info: dict
 
     def meta(self, extra: dict) -> dict:
-        return checkpoint_meta(self.preset, self.model, self.train, self.loss, self.decode, self.data,
+        return checkpoint_meta(self.preset, self.model, self.train, self.loss, self.decode,
                                self.split_level, self.data_info, extra)
 
 
-def train(data: str | Path, preset: str, out: str | Path, split_level: str = 's1',
-          epochs: int | None = None, resume: bool = False, seed: int = 0,
+def train(data: str | Path | Sequence[str | Path], preset: str, out: str | Path,
+          split_level: str = 's1', epochs: int | None = None, resume: bool = False, seed: int = 0,
           max_train: int | None = None, max_val: int | None = None, workers: int = 0,
           init: str | Path | None = None, lr: float | None = None, progress: bool = True) -> dict:
-    """Train a preset on a dataset split level ('s1' or 's2'); return the final history entry.
+    """Train a preset on a split level ('s1' or 's2') of one dataset or several; return the final
+    history entry.
 
-    lr replaces the preset's starting rate (the schedule's decays follow it), and is recorded as
-    the run's train config in every checkpoint.
+    Several datasets train as one: their training parts pooled, their validation parts too, each
+    dataset's own split (a later generator version beside an earlier one keeps the earlier's
+    behaviour in the model). max_train and max_val limit each dataset. lr replaces the preset's
+    starting rate (the schedule's decays follow it), and is recorded as the run's train config
+    in every checkpoint.
     """
-    data, out = Path(data), Path(out)
+    datasets = [Path(data)] if isinstance(data, str | Path) else [Path(d) for d in data]
+    out = Path(out)
+    if not datasets:
+        raise ValueError('no dataset to train on')
+    hashes = [sha256_file(root / MANIFEST) if (root / MANIFEST).is_file() else str(root.resolve())
+              for root in datasets]
+    if len(set(hashes)) < len(hashes):
+        raise ValueError('the same dataset is given twice: '
+                         + ', '.join(str(d) for d, h in zip(datasets, hashes, strict=True)
+                                     if hashes.count(h) > 1))
     if split_level not in ('s1', 's2'):
         raise ValueError(f'split must be s1 or s2, got {split_level!r}')
     train_config = TrainConfig.from_preset(preset)
@@ -151,19 +177,24 @@ def train(data: str | Path, preset: str, out: str | Path, split_level: str = 's1
         train_config = dataclasses.replace(train_config, lr=lr)
     decode_config = DecodeConfig.from_preset(preset)
     epochs = epochs or train_config.epochs
-    train_samples = list(open_dataset(data, f'{split_level}/train'))[:max_train]
-    val_samples = list(open_dataset(data, f'{split_level}/val'))[:max_val]
-    if not train_samples or not val_samples:
-        raise ValueError(f'{data}: split {split_level} needs training and validation sequences')
+    train_samples, train_counts = _split_samples(datasets, f'{split_level}/train', max_train)
+    val_samples, val_counts = _split_samples(datasets, f'{split_level}/val', max_val)
+    for root, trains, vals in zip(datasets, train_counts, val_counts, strict=True):
+        if not trains or not vals:
+            raise ValueError(f'{root}: split {split_level} needs training and validation sequences')
     if out.exists() and any(out.iterdir()) and not resume:
         raise ValueError(f'{out} is not empty; pass --resume to continue the run there')
-    # What names the training data in every checkpoint, the manifest hash read once, and the
+    # What names the training data in every checkpoint, the manifest hashes read once, and the
     # typical sizes of its targets per class, which decoding fits boxes to (decode_boxes).
     sizes = target_class_sizes(train_samples, decode_config.size_templates)
     spec = _RunSpec(preset, P2RNetConfig.from_preset(preset), train_config, LossConfig.from_preset(preset),
-                    decode_config, data, split_level,
-                    {'manifest_sha256': sha256_file(data / MANIFEST), 'train_sequences': len(train_samples),
-                     'val_sequences': len(val_samples), 'init': None if init is None else str(init),
+                    decode_config, split_level,
+                    {'datasets': [{'path': str(root), 'manifest_sha256': digest,
+                                   'train_sequences': trains, 'val_sequences': vals}
+                                  for root, digest, trains, vals in zip(datasets, hashes, train_counts,
+                                                                        val_counts, strict=True)],
+                     'train_sequences': len(train_samples), 'val_sequences': len(val_samples),
+                     'init': None if init is None else str(init),
                      'class_sizes': sizes_to_json(sizes)})
     rank, world, device = _distributed()
     torch.manual_seed(seed + rank)

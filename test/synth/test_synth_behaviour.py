@@ -1,4 +1,4 @@
-"""Behaviour profiles: profile 2's pauses, seating and rooms, and profile 1 left as it was."""
+"""Behaviour profiles: the pauses, seating and rooms of the latest, and profile 1 left as it was."""
 
 from collections import Counter
 
@@ -7,7 +7,7 @@ import pytest
 
 from p2r_ros.core.actions import ACTION_INDEX
 from p2r_ros.core.skeleton import JOINT_INDEX
-from p2r_ros.synth.behaviour import HOUSEHOLD, LATEST, VIRTUALHOME, behaviour
+from p2r_ros.synth.behaviour import ACTIVE_HOUSEHOLD, HOUSEHOLD, LATEST, VIRTUALHOME, behaviour
 from p2r_ros.synth.dataset import default_options, generate_dataset, stop_counts
 from p2r_ros.synth.furniture import STOOL_DEPTH, seat_top
 from p2r_ros.synth.navigation import Navigator
@@ -28,17 +28,18 @@ def household(tmp_path_factory):
 
 
 def test_the_latest_profile_is_the_default_and_unknown_ones_are_refused():
-    assert LATEST == 2 and default_options(1).behaviour == 2
+    assert LATEST == 3 and default_options(1).behaviour == 3
     assert behaviour(1) is VIRTUALHOME and behaviour(2) is HOUSEHOLD
-    with pytest.raises(ValueError, match='unknown behaviour version 3; known: 1, 2'):
-        default_options(1, behaviour_version=3)
+    assert behaviour(3) is ACTIVE_HOUSEHOLD
+    with pytest.raises(ValueError, match='unknown behaviour version 4; known: 1, 2, 3'):
+        default_options(1, behaviour_version=4)
 
 
 def test_a_third_of_the_stops_use_nothing(household):
     manifest, samples = household
     stops = sum((stop_counts(s) for s in samples), Counter())
     assert manifest['stop_histogram'] == dict(stops)
-    assert manifest['behaviour'] == 2
+    assert manifest['behaviour'] == 3
     assert stops['pause'] >= (stops['interaction'] + stops['object'] + stops['pause']) / 3
 
 
@@ -50,6 +51,33 @@ def test_sequences_hold_none_one_a_few_or_many_interactions(household):
     for sample in samples[:10]:  # a sequence with no target has no frame that uses one
         if len(sample.target_items) == 0:
             assert not np.isin(sample.active_item, sample.target_items).any()
+
+
+def test_squats_go_as_low_as_a_bench_but_stay_over_the_feet(household):
+    """A squat's pelvis drops to bench height (0.35-0.6 m) with nothing used, and stays within a
+    quarter metre of the midpoint of the ankles, where a seated pelvis is 0.4 m or more behind."""
+    _, samples = household
+    ankles = [JOINT_INDEX['left_ankle'], JOINT_INDEX['right_ankle']]
+    bottoms = []
+    for sample in samples:
+        squatting = sample.action == ACTION_INDEX['squat']
+        assert (sample.active_item[squatting] == -1).all()
+        if squatting.any():
+            joints = sample.joints[squatting]
+            low = joints[:, PELVIS, 2].argmin()
+            over = np.linalg.norm(joints[low, PELVIS, :2] - joints[low, ankles, :2].mean(axis=0))
+            bottoms.append((joints[low, PELVIS, 2], over))
+    assert len(bottoms) >= 3
+    heights, offsets = np.array(bottoms).T
+    assert ((heights > 0.3) & (heights < 0.65)).all() and (offsets < 0.25).all()
+
+
+def test_high_reaches_grab_nothing_above_the_head(household):
+    _, samples = household
+    wrists = [JOINT_INDEX['left_wrist'], JOINT_INDEX['right_wrist']]
+    high = [((s.joints[:, wrists, 2].max(axis=1) > 1.7) & (s.active_item < 0)
+             & (s.action == ACTION_INDEX['grab'])).any() for s in samples]
+    assert sum(high) >= 2
 
 
 def test_pauses_on_the_floor_bring_the_pelvis_low_with_nothing_used(household):

@@ -1,6 +1,7 @@
 """The training loop, checkpoints, resume and evaluation end to end on a tiny generated dataset."""
 
 import json
+import shutil
 
 import numpy as np
 import pytest
@@ -8,11 +9,36 @@ import torch
 
 from p2r_ros.cli import main
 from p2r_ros.core.classes import CLASSES
+from p2r_ros.core.files import sha256_file
 from p2r_ros.core.trajectory import Trajectory
 from p2r_ros.inference.checkpoint import load_checkpoint, save_checkpoint
 from p2r_ros.inference.predictor import DEFAULT_WEIGHTS, Predictor
 from p2r_ros.model import P2RNetConfig
+from p2r_ros.synth.dataset import default_options, generate_dataset
 from p2r_ros.training.data import open_dataset
+from p2r_ros.training.train import train
+
+
+def test_train_pools_several_datasets(tiny_data, tmp_path):
+    """Two generator versions train as one run, each by its own split; one dataset twice (a copy
+    included) is refused before any work."""
+    later = tmp_path / 'v3'
+    generate_dataset(later, default_options(16, rooms=4, seed=8, behaviour_version=3), workers=1,
+                     progress=False)
+    run = tmp_path / 'run'
+    assert main(['train', '--data', str(tiny_data), '--data', str(later), '--out', str(run),
+                 '--epochs', '1', '--max-train', '6', '--max-val', '2', '--quiet']) == 0
+    _, meta = load_checkpoint(run / 'last')
+    counts = [(d['path'], d['train_sequences'], d['val_sequences']) for d in meta['data']['datasets']]
+    assert counts == [(str(tiny_data), 6, min(2, len(open_dataset(tiny_data, 's1/val')))),
+                      (str(later), 6, min(2, len(open_dataset(later, 's1/val'))))]
+    assert meta['data']['train_sequences'] == 12
+    assert meta['data']['val_sequences'] == sum(c[2] for c in counts)
+    copy = tmp_path / 'copy'
+    shutil.copytree(tiny_data, copy)
+    with pytest.raises(ValueError, match='the same dataset is given twice'):
+        train([tiny_data, copy], 'small', tmp_path / 'twice', epochs=1, progress=False)
+    assert not (tmp_path / 'twice').exists()
 
 
 def test_train_writes_checkpoints_and_resumes(tiny_data, tmp_path):
@@ -26,8 +52,11 @@ def test_train_writes_checkpoints_and_resumes(tiny_data, tmp_path):
     assert history[0]['loss']['total'] > 0 and 0.0 <= history[0]['val_map@0.5'] <= 1.0
     _, meta = load_checkpoint(run / 'last')
     assert meta['preset'] == 'small' and meta['epoch'] == 0
-    assert len(meta['data']['manifest_sha256']) == 64 and meta['classes'][0] == 'bed'
+    assert meta['classes'][0] == 'bed'
     val_available = len(open_dataset(tiny_data, 's1/val'))
+    assert meta['data']['datasets'] == [{
+        'path': str(tiny_data), 'manifest_sha256': sha256_file(tiny_data / 'manifest.json'),
+        'train_sequences': 8, 'val_sequences': min(4, val_available)}]
     assert meta['data']['train_sequences'] == 8
     assert meta['data']['val_sequences'] == min(4, val_available) >= 1
     # A second run into the same directory needs --resume, and then continues the schedule.
