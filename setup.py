@@ -47,8 +47,8 @@ setup(
     entry_points={
         'console_scripts': [
             'p2r = p2r_ros.cli:main',
-            'p2r_node = p2r_ros.ros.node:main',
-            'p2r_replay = p2r_ros.ros.replay:main',
+            'p2r_node = p2r_ros.cli:node_main',
+            'p2r_replay = p2r_ros.cli:replay_main',
         ],
     },
 )

@@ -1,19 +1,26 @@
 """The `p2r` command line: offline work (generate, inspect and render data; the demo).
 
-Every command explains itself with --help, exits 0 on success, and on a user mistake prints one
-line `p2r: error: <reason>` and exits 1, without a traceback.
+Every command explains itself with --help and exits 0 on success. A bad input prints one line
+`p2r: error: <reason>` and exits 2, a failure of the machine (a full disk) the same line and 1,
+an interruption 130 (Ctrl-C) or 143 (SIGTERM); `--debug` or P2R_DEBUG=1 adds the traceback
+(core/entry.py). The entry points of p2r_node and p2r_replay live here too, so that theirs are
+handled the same way from before rclpy and torch are imported.
 """
 
 import argparse
-import os
+import importlib
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from p2r_ros.core.entry import debugging, run_program
+from p2r_ros.core.files import check_outputs
 from p2r_ros.synth.behaviour import LATEST, PROFILES
 
 if TYPE_CHECKING:  # the commands import what they need when they run, to start fast
+    from p2r_ros.bags.offline import OfflineResult
     from p2r_ros.core.layout import Prediction
+    from p2r_ros.core.trajectory import Trajectory
     from p2r_ros.inference.predictor import Predictor
 
 
@@ -43,6 +50,7 @@ def _render(args: argparse.Namespace) -> None:
     from p2r_ros.training.data import open_dataset
     from p2r_ros.viz import render_sample
 
+    check_outputs([args.dataset], {'--out': args.out})
     dataset = open_dataset(args.dataset, split=args.split)
     if not 0 <= args.index < len(dataset):
         raise ValueError(f'index {args.index} out of range: the dataset has {len(dataset)} samples')
@@ -51,8 +59,11 @@ def _render(args: argparse.Namespace) -> None:
 
 
 def _train(args: argparse.Namespace) -> None:
+    from p2r_ros.inference.checkpoint import checkpoint_paths
     from p2r_ros.training.train import train
 
+    inputs = [*args.data, *(checkpoint_paths(args.init) if args.init else ())]
+    check_outputs(inputs, {'--out': args.out}, directories=('--out',))
     final = train(args.data, args.preset, args.out, split_level=args.split, epochs=args.epochs,
                   resume=args.resume, seed=args.seed, max_train=args.max_train,
                   max_val=args.max_val, workers=args.workers, init=args.init, lr=args.lr,
@@ -62,8 +73,12 @@ def _train(args: argparse.Namespace) -> None:
 
 
 def _evaluate(args: argparse.Namespace) -> None:
-    from p2r_ros.training.report import evaluate_checkpoint
+    from p2r_ros.inference.checkpoint import checkpoint_paths
+    from p2r_ros.training.report import evaluate_checkpoint, report_paths
 
+    if args.out is not None:
+        check_outputs([*checkpoint_paths(args.checkpoint), args.data],
+                      dict(zip(('--out (.json)', '--out (.md)'), report_paths(args.out), strict=True)))
     report = evaluate_checkpoint(args.checkpoint, args.data, args.split, args.out,
                                  hypotheses=args.hypotheses, seed=args.seed,
                                  limit=args.limit, progress=not args.quiet)
@@ -71,8 +86,12 @@ def _evaluate(args: argparse.Namespace) -> None:
 
 
 def _calibrate(args: argparse.Namespace) -> None:
+    from p2r_ros.inference.checkpoint import checkpoint_paths
     from p2r_ros.training.recalibrate import calibrate_checkpoint
 
+    check_outputs([*checkpoint_paths(args.checkpoint), args.data],
+                  dict(zip(('--out (.safetensors)', '--out (.json)'), checkpoint_paths(args.out),
+                           strict=True)))
     before, after, record = calibrate_checkpoint(args.checkpoint, args.data, args.out,
                                                  split=args.split, every=args.every)
     print(f'fitted on {record["proposals"]} proposals of {record["sequences"]} {args.split} '
@@ -93,40 +112,95 @@ def _print_layout(prediction: 'Prediction', where: str) -> None:
         print(f'  {box.label:<11} {box.score:.2f}  at ({x:.2f}, {y:.2f}, {z:.2f})')
 
 
-def _check_writable(path: str | None) -> None:
-    """Refuse an output that cannot be written before any work is spent on it."""
-    if path is None:
-        return
-    parent = Path(path).resolve().parent
-    if not parent.is_dir() or not os.access(parent, os.W_OK):
-        raise ValueError(f'cannot write {path}: {parent} is not a writable directory')
-
-
 def _predict(args: argparse.Namespace) -> None:
+    """A layout of a recording: a bag, or a pose file longer than one window, through the node's
+    pipeline on recording time (bags/offline.py); a pose file of one window at most as that one
+    window. The outputs are checked against the input and each other before any work.
+    """
     from p2r_ros.inference.predictor import Predictor
+    from p2r_ros.streaming.params import defaults, load_params_file
 
     source = Path(args.input)
-    for output in (args.out, args.render):
-        _check_writable(output)
-    if _is_bag(source):
-        _predict_bag(args, Predictor.load(args.checkpoint))
-        return
-    from p2r_ros.inference.inputs import load_trajectory
-
-    if args.out is None:
-        raise ValueError('pass --out FILE.json for the layout')
-    traj = load_trajectory(source, layout=args.layout, convention=args.convention, fps=args.fps)
+    check_outputs([source], {'--out': args.out, '--render': args.render, '--out-bag': args.out_bag},
+                  directories=('--out-bag',))
+    values = load_params_file(args.params_file) if args.params_file else defaults()
+    values.update({key: value for key, value in (('num_samples', args.samples),
+                                                 ('sample_seed', args.seed)) if value is not None})
+    _set_threads(values)
+    bag = _is_bag(source)
+    if args.out is None and (args.out_bag is None or not bag):
+        raise ValueError('pass --out FILE.json' + (', --out-bag BAG, or both' if bag else ''))
+    if args.out_bag is not None and not bag:
+        raise ValueError('--out-bag needs a bag input: record the pose file with p2r to-bag first')
+    traj = None if bag else _pose_file(args, source, values)
+    whole = traj is not None and traj.duration_s <= values['window_s']
+    if args.floor is not None and not whole:
+        raise ValueError('--floor applies to a pose file of one window; longer recordings and bags '
+                         'take the floor from the feet of each window, as p2r_node does')
     predictor = Predictor.load(args.checkpoint)
-    prediction = predictor.predict_with_samples(traj, n=args.samples, seed=args.seed,
-                                                floor=args.floor)
-    prediction.write_json(args.out)
+    truth = None
+    if whole:
+        prediction = predictor.predict_with_samples(traj, n=values['num_samples'],
+                                                    seed=values['sample_seed'], floor=args.floor)
+        window, title = traj, f'{source.name}: '
+    else:
+        result = _run_pipeline(args, source, traj, predictor, values)
+        prediction, window = result.last, result.last_window
+        title = f'{source.name}: the last {window.duration_s:.0f} s, '
+        if bag:
+            from p2r_ros.bags.recording import read_ground_truth
+
+            truth = read_ground_truth(source)
+    if args.out:
+        prediction.write_json(args.out)
     if args.render:
         from p2r_ros.viz import render_prediction
 
-        render_prediction(traj, prediction, args.render, title=f'{source.name}: '
-                          f'{len(prediction.ml)} boxes (ML), {len(prediction.samples)} samples',
-                          floor=args.floor)
-    _print_layout(prediction, args.out)
+        render_prediction(window, prediction, args.render, truth=truth, floor=args.floor,
+                          title=f'{title}{len(prediction.ml)} boxes (ML), '
+                                f'{len(prediction.samples)} samples')
+    _print_layout(prediction, args.out or args.out_bag)
+
+
+def _pose_file(args: argparse.Namespace, source: Path, values: dict) -> 'Trajectory':
+    """The pose file's trajectory, if it spans the least window the node infers on."""
+    from p2r_ros.inference.inputs import load_trajectory
+
+    traj = load_trajectory(source, layout=args.layout, convention=args.convention, fps=args.fps)
+    if traj.duration_s < values['min_window_s']:
+        raise ValueError(f'{source} spans {traj.duration_s:.1f} s, less than the '
+                         f'{values["min_window_s"]:g} s p2r_node needs for a layout (min_window_s; a '
+                         f'--params-file may lower it, on a model trained on 10 s and more)')
+    return traj
+
+
+def _run_pipeline(args: argparse.Namespace, source: Path, traj: 'Trajectory | None',
+                  predictor: 'Predictor', values: dict) -> 'OfflineResult':
+    """A bag (traj None) or a long pose file through the node's pipeline; what it skipped is said."""
+    from p2r_ros.bags.offline import process_bag, process_trajectory
+
+    if traj is None:
+        result = process_bag(source, args.topic, predictor, values, out_bag=args.out_bag,
+                             storage=args.storage, force=args.force, progress=not args.quiet,
+                             workers=args.workers)
+        what = f'{result.counters["received"]} pose messages on {args.topic}'
+    else:
+        print(f'{source.name} spans {traj.duration_s:.0f} s, more than one {values["window_s"]:g} s '
+              f'window: it runs as p2r_node runs it, a window every '
+              f'{1 / values["inference_rate_hz"]:g} s of recording time; --out gets the last '
+              f"window's layout", flush=True)
+        result = process_trajectory(traj, predictor, values, progress=not args.quiet)
+        what = f'{result.counters["received"]} frames'
+    counts = result.counters
+    rejected = {k.removeprefix('rejected_'): v for k, v in counts.items()
+                if k.startswith('rejected_') and v}
+    print(f'{what}, {result.layouts} layouts' + (f' written to {args.out_bag}' if args.out_bag else '')
+          + (f'; skipped {sum(rejected.values())} unusable ('
+             + ', '.join(f'{k} {v}' for k, v in sorted(rejected.items())) + ')' if rejected else ''))
+    if result.last is None:
+        raise ValueError(f'{source}: no window of {values["min_window_s"]:g} s or more'
+                         + (f' on {args.topic}' if traj is None else '') + ', so no layout')
+    return result
 
 
 def _set_threads(values: dict) -> None:
@@ -140,41 +214,12 @@ def _set_threads(values: dict) -> None:
     torch.set_num_threads(values['threads'])
 
 
-def _predict_bag(args: argparse.Namespace, predictor: 'Predictor') -> None:
-    """A recording through the node's pipeline on bag time (p2r_ros/bags/offline.py)."""
-    from p2r_ros.bags.offline import process_bag
-    from p2r_ros.bags.recording import read_ground_truth
-    from p2r_ros.streaming.params import defaults, load_params_file
-
-    if args.out is None and args.out_bag is None:
-        raise ValueError('pass --out FILE.json, --out-bag BAG, or both')
-    values = load_params_file(args.params_file) if args.params_file else defaults()
-    values.update(num_samples=args.samples, sample_seed=args.seed)
-    _set_threads(values)
-    result = process_bag(args.input, args.topic, predictor, values, out_bag=args.out_bag,
-                         storage=args.storage, force=args.force, progress=not args.quiet,
-                         workers=args.workers)
-    if result.last is None:
-        raise ValueError(f'{args.input}: no window of {values["min_window_s"]:g} s or more on '
-                         f'{args.topic}, so no layout (counters: {result.counters})')
-    if args.out:
-        result.last.write_json(args.out)
-    if args.render:
-        from p2r_ros.viz import render_prediction
-
-        render_prediction(result.last_window, result.last, args.render,
-                          truth=read_ground_truth(args.input),
-                          title=f'{Path(args.input).name}: the last {result.last_window.duration_s:.0f} s')
-    print(f'{result.counters["received"]} pose messages, {len(result.predictions)} layouts'
-          + (f' written to {args.out_bag}' if args.out_bag else ''))
-    _print_layout(result.last, args.out or args.out_bag)
-
-
 def _to_bag(args: argparse.Namespace) -> None:
     from p2r_ros.bags.recording import write_recording
     from p2r_ros.core.trajectory import Trajectory
 
     source = Path(args.input)
+    check_outputs([source], {'--out': args.out}, directories=('--out',))
     ground_truth = None
     if source.is_dir():
         from p2r_ros.training.data import open_dataset
@@ -244,6 +289,7 @@ def _params(args: argparse.Namespace) -> None:
     if args.out is None:
         print(params_file_text(), end='')
         return
+    check_outputs([], {'--out': args.out})
     with atomic_output(args.out) as tmp:
         tmp.write_text(params_file_text())
     print(f'p2r_node parameters at their defaults written to {args.out}')
@@ -358,15 +404,20 @@ def build_parser() -> argparse.ArgumentParser:
         'predict', help='infer the furniture layout of a pose recording',
         description='Predict the maximum-likelihood layout and sampled layouts of a recording:'
                     ' .npy (T, J, 3) with --fps, or .npz with joints, fps or timestamps_ns and'
-                    ' optional joint_names, or a bag, which runs through p2r_node\'s window and'
-                    ' timer logic on bag time. Output coordinates are REP 103.')
+                    ' optional joint_names, or a bag. A bag, and a pose file longer than the'
+                    ' window (120 s), run through p2r_node\'s window and timer logic on recording'
+                    ' time; a pose file of one window at most is that window, and one shorter than'
+                    ' min_window_s (10 s) is refused, as the node infers on none. Output'
+                    ' coordinates are REP 103.')
     pr.add_argument('input', help='.npy or .npz recording, or a rosbag2 bag (directory, .mcap, .db3)')
-    pr.add_argument('--out', help='output JSON (for a bag: the layout of its last window)')
+    pr.add_argument('--out', help='output JSON (for a bag or a long file: the layout of its last '
+                                  'window)')
     pr.add_argument('--topic', default='/skeleton/poses',
                     help='bag: the pose topic (default /skeleton/poses)')
     pr.add_argument('--out-bag', help='bag: write its topics plus the layout markers to this bag '
                     '(a directory, or a single .mcap file)')
-    pr.add_argument('--params-file', help='bag: p2r_node parameters (default: the node defaults)')
+    pr.add_argument('--params-file', help='p2r_node parameters of the pipeline: window, rate, '
+                                          'samples (default: the node defaults)')
     pr.add_argument('--storage', default='mcap', choices=('mcap', 'sqlite3'),
                     help='bag: storage of --out-bag (default mcap)')
     pr.add_argument('--force', action='store_true', help='bag: replace an existing --out-bag')
@@ -374,8 +425,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help='bag: inference processes (default 1; the output is the same)')
     pr.add_argument('--quiet', action='store_true', help='no progress bar')
     _add_pose_file_arguments(pr)
-    pr.add_argument('--samples', type=int, default=10, help='sampled layouts (default 10)')
-    pr.add_argument('--seed', type=int, default=0, help='seed of the sampled layouts')
+    pr.add_argument('--samples', type=int,
+                    help="sampled layouts (default: the parameters' num_samples, 10)")
+    pr.add_argument('--seed', type=int, help="seed of the sampled layouts (default: the parameters' "
+                                             'sample_seed, 0)')
     pr.add_argument('--floor', type=float, help='floor height (default: estimated from the feet)')
     pr.add_argument('--checkpoint', help='checkpoint (default: the shipped weights)')
     pr.add_argument('--render', help='also draw the layout over the trajectory into this PNG')
@@ -417,17 +470,31 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the `p2r` console script."""
+    """Entry point of the `p2r` console script: exit code 0, 2 for bad input, 1 for a failure of
+    the machine, 130 / 143 when interrupted (core/entry.py).
+    """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = debugging(argv)
     args = build_parser().parse_args(argv)
-    try:
-        args.run(args)
-    except (ValueError, FileNotFoundError, PermissionError) as error:
-        print(f'p2r: error: {error}', file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        print('p2r: interrupted', file=sys.stderr)
-        return 130
-    return 0
+    return run_program(lambda: args.run(args), debug)
+
+
+def node_main(argv: list[str] | None = None) -> int:
+    """Entry point of `p2r_node`: signals and errors are handled from before rclpy and torch load,
+    so a Ctrl-C during start-up exits 0 like one later on.
+    """
+    return _ros_program('p2r_ros.ros.node', argv)
+
+
+def replay_main(argv: list[str] | None = None) -> int:
+    """Entry point of `p2r_replay`, handled as p2r_node's."""
+    return _ros_program('p2r_ros.ros.replay', argv)
+
+
+def _ros_program(module: str, argv: list[str] | None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = debugging(argv)
+    return run_program(lambda: importlib.import_module(module).main(argv), debug, interrupted_code=0)
 
 
 if __name__ == '__main__':

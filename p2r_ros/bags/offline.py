@@ -1,15 +1,16 @@
-"""Offline bag processing: the node's window and timer logic on bag time, without DDS.
+"""Offline processing: the node's window and timer logic on bag time, without DDS.
 
 The live node ticks on a ROS timer; a ROS timer (rcl) fires at whole multiples of its period on
 its clock, which under use_sim_time is the bag's time. Here the ticks are those same instants of
 log time, and each tick sees the pose messages logged up to it, so a bag processed here gives the
 layouts the node gives when the bag is replayed into it, minus the scheduling noise of a live
 graph. Inference runs inline (there is never a busy worker to skip a tick for), and sampled layouts
-are always built, because the output bag is their subscriber.
+are always built, because the output bag is their subscriber. A pose file longer than one
+window goes through the same pipeline, each frame arriving at its stamp (process_trajectory).
 """
 
 from collections import deque
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from concurrent.futures import Future, ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,24 +26,24 @@ from p2r_ros.messages.k4a import K4ABodySelector
 from p2r_ros.messages.markers import MARKER_ARRAY_TYPE
 from p2r_ros.streaming.errors import RejectedFrameError
 from p2r_ros.streaming.output import LayoutOutput
-from p2r_ros.streaming.params import make_settings, make_source, make_style, make_window
-from p2r_ros.streaming.stream import Job, LayoutStream, run_job
+from p2r_ros.streaming.params import INPUT_TYPES, make_settings, make_source, make_style, make_window
+from p2r_ros.streaming.stream import Job, LayoutStream, PoseSource, run_job
 
-INPUT_TYPES = {'pose_array': 'geometry_msgs/msg/PoseArray', 'k4a_marker_array': MARKER_ARRAY_TYPE}
+# Called with each tick's log time and prediction, in order, as they are published.
+LayoutCallback = Callable[[int, Prediction], None]
 
 
 @dataclass
 class OfflineResult:
-    """What processing a bag gave: each tick's prediction (at its log time) and the counters."""
+    """What processing a recording gave: how many layouts, the last one and its window, and the
+    counters. Only the last is kept, so memory does not grow with the recording's length; a
+    caller that wants every layout passes `on_layout`.
+    """
 
-    predictions: list[tuple[int, Prediction]] = field(default_factory=list)
-    counters: dict[str, int] = field(default_factory=dict)
+    layouts: int = 0
+    last: Prediction | None = None  # the prediction of the last window, which saw the most
     last_window: Trajectory | None = None  # the window of the last prediction
-
-    @property
-    def last(self) -> Prediction | None:
-        """The prediction of the last window, the one that saw the most of the recording."""
-        return self.predictions[-1][1] if self.predictions else None
+    counters: dict[str, int] = field(default_factory=dict)
 
 
 _worker_predictor: Predictor | None = None  # in a worker process: its own copy of the model
@@ -73,27 +74,49 @@ def _tick_at_or_after(time_ns: int, period_ns: int) -> int:
     return -(-time_ns // period_ns) * period_ns
 
 
+# What the run is fed, in log-time order: the log time, the message to copy to the output bag
+# (None: none) and the pose frame it carries as (stamp_ns, frame_id, points) (None: none).
+Feed = Iterator[tuple[int, BagMessage | None, tuple | None]]
+
+
 def _frames(messages: Iterator[BagMessage], topic: str, values: Mapping[str, object],
-            stream: LayoutStream) -> Iterator[tuple[BagMessage, tuple | None]]:
-    """Each message, with (stamp_ns, frame_id, points) when it is a pose frame of `topic`."""
+            stream: LayoutStream) -> Feed:
+    """Each message, with its pose frame when it is one of `topic`."""
     selector = (K4ABodySelector(values['sensor_to_world'], values['body_id'], values['world_frame'])
                 if values['input_type'] == 'k4a_marker_array' else None)
     for message in messages:
         if message.topic != topic:
-            yield message, None
+            yield message.log_time_ns, message, None
             continue
         if selector is not None:
-            yield message, stream.k4a_frame(selector, message.decode())
+            yield message.log_time_ns, message, stream.k4a_frame(selector, message.decode())
             continue
         try:
-            yield message, stream.pose_array_frame(message.raw)
+            yield message.log_time_ns, message, stream.pose_array_frame(message.raw)
         except RejectedFrameError:  # counted by the stream, as the node counts it
-            yield message, None
+            yield message.log_time_ns, message, None
+
+
+def process_trajectory(traj: Trajectory, predictor: Predictor, values: Mapping[str, object],
+                       progress: bool = True, on_layout: LayoutCallback | None = None) -> OfflineResult:
+    """Run the node's pipeline over a trajectory (a pose file), each frame arriving at its stamp:
+    the sliding windows a bag of the same poses gets, for a recording longer than one window.
+    """
+    # A Trajectory is canonical already: SMPL-22 in REP 103, NaN where a joint is missing.
+    stream = LayoutStream(predictor, PoseSource(), make_window(values), make_settings(values))
+    run = _BagRun(stream, values, None, None, 1, on_layout)
+    frames = ((int(stamp), None, (int(stamp), traj.frame_id, joints))
+              for stamp, joints in zip(traj.timestamps_ns, traj.joints, strict=True))
+    run.feed(tqdm(frames, desc='frames', unit='frame', total=len(traj), disable=not progress))
+    run.result.counters = {**stream.counters(), 'inferences': run.result.layouts,
+                           'stale_clears': run.output.stale_clears}
+    return run.result
 
 
 def process_bag(bag: str | Path, topic: str, predictor: Predictor, values: Mapping[str, object],
                 out_bag: str | Path | None = None, storage: str = 'mcap', force: bool = False,
-                progress: bool = True, workers: int = 1) -> OfflineResult:
+                progress: bool = True, workers: int = 1,
+                on_layout: LayoutCallback | None = None) -> OfflineResult:
     """Run the node's pipeline over a bag; with `out_bag`, write its topics plus the layouts there.
 
     Windows are independent once cut, so with workers > 1 their inference runs in that many
@@ -110,7 +133,7 @@ def process_bag(bag: str | Path, topic: str, predictor: Predictor, values: Mappi
     pool = (ProcessPoolExecutor(workers, initializer=_start_worker,
                                 initargs=(predictor.meta['checkpoint'], str(predictor.device)))
             if workers > 1 else None)
-    run = _BagRun(stream, values, writer, pool, workers)
+    run = _BagRun(stream, values, writer, pool, workers, on_layout)
     messages = tqdm(_frames(read_messages(bag), topic, values, stream), desc='messages', unit='msg',
                     disable=not progress, total=None)
     try:
@@ -122,7 +145,7 @@ def process_bag(bag: str | Path, topic: str, predictor: Predictor, values: Mappi
     finally:
         if pool is not None:
             pool.shutdown(cancel_futures=True)
-    run.result.counters = {**stream.counters(), 'inferences': len(run.result.predictions),
+    run.result.counters = {**stream.counters(), 'inferences': run.result.layouts,
                            'stale_clears': run.output.stale_clears}
     return run.result
 
@@ -135,8 +158,9 @@ class _BagRun:
     """
 
     def __init__(self, stream: LayoutStream, values: Mapping[str, object], writer: BagWriter | None,
-                 pool: ProcessPoolExecutor | None, workers: int) -> None:
-        self.stream, self.writer, self.pool = stream, writer, pool
+                 pool: ProcessPoolExecutor | None, workers: int,
+                 on_layout: LayoutCallback | None = None) -> None:
+        self.stream, self.writer, self.pool, self.on_layout = stream, writer, pool, on_layout
         self.period_ns = round(1e9 / values['inference_rate_hz'])
         self.in_flight = 2 * workers  # ticks allowed to wait for their inference before reading on
         self.output = LayoutOutput(self._write_markers, make_style(values), values['output_frame'])
@@ -149,21 +173,22 @@ class _BagRun:
         if self.writer is not None:
             self.writer.write_raw('/' + topic, MARKER_ARRAY_TYPE, data, self._write_at_ns)
 
-    def feed(self, frames: Iterator[tuple[BagMessage, tuple | None]]) -> None:
+    def feed(self, frames: Feed) -> None:
         """Every message in log-time order, with the ticks that fall between them."""
         next_tick = None
-        for message, frame in frames:
+        for log_time_ns, message, frame in frames:
             if next_tick is None:
-                next_tick = _tick_at_or_after(message.log_time_ns, self.period_ns)
-            while message.log_time_ns > next_tick:
+                next_tick = _tick_at_or_after(log_time_ns, self.period_ns)
+            while log_time_ns > next_tick:
                 self.tick(next_tick)
-                next_tick = self._next_tick_before(message.log_time_ns, next_tick + self.period_ns)
+                next_tick = self._next_tick_before(log_time_ns, next_tick + self.period_ns)
             if frame is not None:
                 try:
-                    self.stream.add(*frame, arrival_ns=message.log_time_ns)
+                    self.stream.add(*frame, arrival_ns=log_time_ns)
                 except RejectedFrameError:
                     pass  # counted by the stream, as the node counts it
-            self.pending.append(('raw', message.topic, message.msgtype, message.raw, message.log_time_ns))
+            if message is not None and self.writer is not None:
+                self.pending.append(('raw', message.topic, message.msgtype, message.raw, log_time_ns))
             self.flush(self.in_flight)
         if next_tick is not None:
             self.tick(next_tick)  # the timer fires once more after the last message, as a live node's would
@@ -207,12 +232,14 @@ class _BagRun:
                     return
                 self._publish(at_ns, job, future.result())
                 self.ticks_pending -= 1
-            elif self.writer is not None:
+            else:
                 self.writer.write_raw(*item)
             self.pending.popleft()
 
     def _publish(self, at_ns: int, job: Job, prediction: Prediction) -> None:
-        self.result.predictions.append((at_ns, prediction))
-        self.result.last_window = job.window
+        self.result.layouts += 1
+        self.result.last, self.result.last_window = prediction, job.window
+        if self.on_layout is not None:
+            self.on_layout(at_ns, prediction)
         self._write_at_ns = at_ns
         self.output.publish(prediction, job.window, job.with_samples)

@@ -40,7 +40,8 @@ def resample_to_rate(traj: Trajectory, rate_hz: float) -> Trajectory:
         raise ValueError('cannot resample an empty trajectory')
     stamps = traj.timestamps_ns.astype(np.int64)
     span = int(stamps[-1] - stamps[0])
-    count = int(np.floor(span * rate_hz / _NS_PER_S + 1e-9)) + 1
+    # The tolerance keeps a frame that falls on the last stamp but for nanosecond rounding.
+    count = int(np.floor(span * rate_hz / _NS_PER_S + 1e-6)) + 1
     out = stamps[0] + np.minimum(np.round(np.arange(count) * (_NS_PER_S / rate_hz)).astype(np.int64), span)
     if len(traj) == 1:
         return Trajectory(traj.joints.copy(), traj.mask.copy(), out, traj.frame_id)

@@ -338,17 +338,21 @@ def _as_layout(layout: str | JointLayout) -> JointLayout:
 
 
 def _as_float_array(values: np.ndarray, name: str) -> np.ndarray:
+    """Real numbers as floats; complex, boolean, text or object arrays are refused, not cast."""
     try:
         arr = np.asarray(values)
-        return arr if np.issubdtype(arr.dtype, np.floating) else arr.astype(np.float64)
     except (TypeError, ValueError):
         raise ValueError(f'{name} must be a numeric array') from None
+    if arr.dtype.kind not in 'iuf':
+        raise ValueError(f'{name} must be real numbers, got an array of {arr.dtype}')
+    return arr if arr.dtype.kind == 'f' else arr.astype(np.float64)
 
 
 def to_canonical(joints: np.ndarray, layout: str | JointLayout) -> tuple[np.ndarray, np.ndarray]:
     """Source joints (T, J, 3) in `layout` -> canonical (T, 22, 3) float32 and a (T, 22) mask.
 
-    A source joint with any non-finite coordinate is missing; a canonical joint is missing (mask
+    A source joint with any non-finite coordinate (NaN or an infinity: a tracker that lost it) is
+    missing, in files and messages alike; a canonical joint is missing (mask
     False, position NaN) in every frame where one of its rule's sources is missing, because a blend
     with an unknown input is unknown, not a smaller blend. The coordinate frame is left as it is.
     """

@@ -24,19 +24,19 @@ def load_trajectory(path: str | Path, layout: str = 'smpl22', convention: str = 
             raise InputError('a .npy input has no frame rate: pass --fps')
         try:
             joints = np.load(path, allow_pickle=False)
-        except (ValueError, OSError) as error:
+        except (ValueError, OSError, EOFError) as error:
             raise InputError(f'{path} is not a readable .npy array: {error}') from None
         return Trajectory.from_array(joints, fps=fps, layout=layout, convention=convention)
     if path.suffix == '.npz':
         try:
             with np.load(path, allow_pickle=False) as archive:
                 arrays = {name: archive[name] for name in archive.files}
-        except (ValueError, OSError, zipfile.BadZipFile) as error:
+        except (ValueError, OSError, EOFError, zipfile.BadZipFile) as error:
             raise InputError(f'{path} is not a readable .npz archive: {error}') from None
         if 'joints' not in arrays:
             raise InputError(f'{path} has no "joints" array (found: {", ".join(arrays) or "none"})')
         stamps = arrays.get('timestamps_ns')
-        rate = float(arrays['fps']) if 'fps' in arrays and stamps is None else fps
+        rate = _fps(path, arrays['fps']) if 'fps' in arrays and stamps is None else fps
         if stamps is None and rate is None:
             raise InputError(f'{path} has neither "fps" nor "timestamps_ns": pass --fps')
         names = [str(n) for n in arrays['joint_names']] if 'joint_names' in arrays else None
@@ -44,3 +44,11 @@ def load_trajectory(path: str | Path, layout: str = 'smpl22', convention: str = 
                                      timestamps_ns=stamps, layout=layout, convention=convention,
                                      joint_names=names)
     raise InputError(f'unsupported input {path.name}: expected .npy or .npz')
+
+
+def _fps(path: Path, value: np.ndarray) -> float:
+    """The frame rate an archive's `fps` array holds: one real number."""
+    if value.shape not in ((), (1,)) or value.dtype.kind not in 'iuf':
+        raise InputError(f'{path}: "fps" must be one number, got an array of shape {value.shape} '
+                         f'of {value.dtype}')
+    return float(value.reshape(()))

@@ -33,6 +33,25 @@ WEIGHTS_DIR = Path(__file__).resolve().parents[1] / 'weights'
 DEFAULT_WEIGHTS = WEIGHTS_DIR / 'p2r_small'
 
 
+def torch_device(name: str) -> torch.device:
+    """The torch device a `device` setting names; a ValueError says why it cannot be used here
+    (a misspelt name, CUDA asked for on a machine without it) before any weights are read.
+    """
+    try:
+        device = torch.device(name)
+    except (RuntimeError, TypeError):
+        raise ValueError(f'device {name!r} is not a torch device: use cpu, cuda or cuda:N') from None
+    if device.type == 'cuda':
+        if not torch.cuda.is_available():
+            raise ValueError(f'device {name!r}: CUDA is not available on this machine; use cpu')
+        if (device.index or 0) >= torch.cuda.device_count():
+            raise ValueError(f'device {name!r}: this machine has {torch.cuda.device_count()} CUDA '
+                             f'devices')
+    elif device.type != 'cpu':
+        raise ValueError(f'device {name!r}: only cpu and cuda devices are supported')
+    return device
+
+
 class Predictor:
     """A P2R-Net with its decoding settings, ready for inference on one device."""
 
@@ -43,13 +62,19 @@ class Predictor:
         self.decode_config = decode_config
         self.meta = meta or {}
         self.device = next(model.parameters()).device
-        sizes = self.meta.get('data', {}).get('class_sizes')
-        self.class_sizes = None if sizes is None else sizes_from_json(sizes)
+        data = self.meta.get('data', {})
+        sizes = data.get('class_sizes') if isinstance(data, dict) else None
+        try:
+            self.class_sizes = None if sizes is None else sizes_from_json(sizes)
+        except (ValueError, TypeError, AttributeError) as error:
+            raise CheckpointError(f'{self.meta.get("checkpoint", "checkpoint")}: data.class_sizes is '
+                                  f'not a table of sizes per class ({error})') from None
 
     @classmethod
     def load(cls, path: str | Path | None = None, device: str = 'cpu') -> 'Predictor':
         """The shipped default weights, or a checkpoint NAME(.json|.safetensors)."""
         path = DEFAULT_WEIGHTS if path is None else Path(path)
+        target = torch_device(device)
         tensors, meta = load_checkpoint(path)
         try:
             config = P2RNetConfig.from_mapping(meta.get('model'), 'checkpoint model')
@@ -62,7 +87,7 @@ class Predictor:
         except RuntimeError as error:
             raise CheckpointError(f'checkpoint {path} does not fit its own config: '
                                   f'{str(error).splitlines()[0]}') from None
-        return cls(model.to(device), decode, {**meta, 'checkpoint': str(path)})
+        return cls(model.to(target), decode, {**meta, 'checkpoint': str(path)})
 
     @classmethod
     def untrained(cls, preset: str = 'small', seed: int = 0) -> 'Predictor':

@@ -33,15 +33,17 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
+from p2r_ros.core.entry import run_program
 from p2r_ros.core.layout import Prediction
 from p2r_ros.inference.predictor import Predictor
 from p2r_ros.messages.k4a import K4ABodySelector
 from p2r_ros.messages.markers import MarkerStyle
 from p2r_ros.messages.topics import DIAGNOSTICS_TOPIC, K4A_TOPIC, LAYOUT_TOPIC, POSES_TOPIC, SAMPLES_TOPIC
 from p2r_ros.ros.process import ros_process
-from p2r_ros.streaming.errors import RejectedFrameError
+from p2r_ros.streaming.errors import ParameterError, RejectedFrameError
 from p2r_ros.streaming.output import LayoutOutput
 from p2r_ros.streaming.params import (
+    INPUT_TYPES,
     NODE_NAME,
     PARAM_BY_NAME,
     PARAMS,
@@ -106,7 +108,9 @@ class P2RNode(Node):
         self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix='p2r_inference')
         self._running: Future | None = None
         self.stats = {'inferences': 0, 'inference_errors': 0, 'skipped_busy': 0, 'clock_jumps': 0,
-                      'qos_incompatible': 0, 'input_lost': 0}
+                      'qos_incompatible': 0, 'input_lost': 0, 'wrong_type_publishers': 0}
+        self._input_type = INPUT_TYPES[values['input_type']]
+        self._warned_publishers: set[tuple[str, str, str]] = set()
         self.last_latency_s: float | None = None
         # The worker thread's CPU time for the same run: far below the latency means it waited
         # (for the GIL, for a core); close to it, with the latency high, means a slow or busy CPU.
@@ -296,7 +300,25 @@ class P2RNode(Node):
         out.update(published_layouts=self.output.published, stale_clears=self.output.stale_clears)
         return out
 
+    def _check_input_publishers(self) -> None:
+        """Publishers of another type on the input topic: DDS never connects them, so their
+        messages arrive nowhere and are counted nowhere; the graph knows them. Warned once each,
+        and their number is in the diagnostics.
+        """
+        topic = self.subscription.topic_name
+        wrong = [info for info in self.get_publishers_info_by_topic(topic)
+                 if info.topic_type != self._input_type]
+        self.stats['wrong_type_publishers'] = len(wrong)
+        for info in wrong:
+            key = (info.node_namespace, info.node_name, info.topic_type)
+            if key not in self._warned_publishers:
+                self._warned_publishers.add(key)
+                self.get_logger().warn(
+                    f'{info.node_namespace.rstrip("/")}/{info.node_name} publishes {info.topic_type} '
+                    f'on {topic}, which takes {self._input_type}: its messages never arrive')
+
     def _publish_diagnostics(self) -> None:
+        self._check_input_publishers()
         now = time.monotonic()
         counts = self.counters()
         rate = (counts['received'] - self._received_at_last_report) / max(now - self._last_report, 1e-9)
@@ -328,13 +350,14 @@ class P2RNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    """Console entry point: `p2r_node [--ros-args ...]`; SIGINT and SIGTERM stop it with code 0."""
+    """`p2r_node [--ros-args ...]` (console entry point: p2r_ros.cli.node_main); SIGINT and SIGTERM
+    stop it with code 0, a bad parameter or checkpoint raises a ValueError saying which.
+    """
     with ros_process(args) as stop:
         try:
             node = P2RNode()
-        except (ValueError, ParameterException) as error:  # bad parameters or weights, in one line
-            print(f'p2r_node: {error}', file=sys.stderr)
-            return 2
+        except ParameterException as error:  # a parameter of the wrong type, from rclpy
+            raise ParameterError(str(error)) from None
         # rclpy's C++ events executor: at 240 poses a second it takes about half the CPU of the
         # SingleThreadedExecutor, and the time it holds the GIL is time stolen from inference
         # (measured with bench/bench_node.py: docs/BENCHMARKS.md).
@@ -350,4 +373,4 @@ def main(args: list[str] | None = None) -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    sys.exit(run_program(main))

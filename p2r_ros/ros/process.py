@@ -12,13 +12,21 @@ from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 
 import rclpy
+from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.signals import SignalHandlerOptions
 
 
 @contextmanager
 def ros_process(args: Sequence[str] | None = None) -> Iterator[threading.Event]:
-    """Initialise rclpy from `args` (the --ros-args part); yield the event a signal sets."""
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    """Initialise rclpy from `args` (the --ros-args part); yield the event a signal sets.
+
+    Arguments rcl cannot take (a missing or malformed --params-file, a bad remapping) raise a
+    ValueError with rcl's reason, without the C source locations it appends.
+    """
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except rclpy_implementation.RCLError as error:
+        raise ValueError(str(error).split(', at /')[0]) from None
     stop = threading.Event()
     previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
     try:

@@ -21,6 +21,7 @@ from rosgraph_msgs.msg import Clock
 
 from p2r_ros.bags.bag import bag_topics, message_class, read_messages
 from p2r_ros.bags.errors import BagError
+from p2r_ros.core.entry import run_program
 from p2r_ros.ros.process import ros_process
 
 CLOCK_TOPIC = '/clock'
@@ -105,20 +106,16 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help='wait up to S seconds until every replayed topic has a subscriber')
     args = parser.parse_args(own)
     with ros_process(['p2r_replay', *ros_args]) as stop:
-        try:
-            node = Replayer(args.bag, args.topics, args.rate, clock=not args.no_clock)
-            if args.wait_for_subscribers > 0 and not node.wait_for_subscribers(args.wait_for_subscribers,
-                                                                               stop):
-                node.get_logger().warn('not every topic has a subscriber; playing anyway')
-            while node.play(stop) and args.loop:
-                pass
-        except BagError as error:
-            print(f'p2r_replay: {error}', file=sys.stderr)
-            return 2
+        node = Replayer(args.bag, args.topics, args.rate, clock=not args.no_clock)
+        if args.wait_for_subscribers > 0 and not node.wait_for_subscribers(args.wait_for_subscribers,
+                                                                           stop):
+            node.get_logger().warn('not every topic has a subscriber; playing anyway')
+        while node.play(stop) and args.loop:
+            pass
         node.get_logger().info(f'replayed {node.sent} messages from {args.bag}')
         node.destroy_node()
     return 0
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    sys.exit(run_program(main))

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import yaml
 
-from p2r_ros.messages.markers import MarkerStyle
+from p2r_ros.messages.markers import MARKER_ARRAY_TYPE, MarkerStyle
 from p2r_ros.streaming.errors import ParameterError
 from p2r_ros.streaming.stream import PoseSource, StreamSettings
 from p2r_ros.streaming.window import PoseWindow
@@ -114,18 +114,39 @@ PARAM_BY_NAME = {p.name: p for p in PARAMS}
 STYLE_PARAMS = {'box_alpha': 'box_alpha', 'sample_alpha': 'sample_alpha', 'line_width': 'line_width',
                  'text_height': 'text_height', 'marker_lifetime_s': 'lifetime_s'}
 SETTINGS_PARAMS = {f.name for f in fields(StreamSettings)}
-CHOICES = {'input_type': ('pose_array', 'k4a_marker_array'),
+# The message type each input_type subscribes to, by its ROS name (as a bag and the graph name it).
+INPUT_TYPES = {'pose_array': 'geometry_msgs/msg/PoseArray', 'k4a_marker_array': MARKER_ARRAY_TYPE}
+CHOICES = {'input_type': tuple(INPUT_TYPES),
            'input_reliability': ('best_effort', 'reliable'), 'convention': ('ros', 'unity'),
            'transform_source': ('parameter', 'tf')}
 
 
+# Names that must name something: an empty world frame would stamp every K4A frame with no frame.
+NON_EMPTY = ('world_frame', 'device')
+
+
 def check_value(name: str, value: object) -> str | None:
-    """Why a choice parameter's value is unusable, or None. Ranges are enforced by the descriptors,
-    the rest by the objects the values configure.
+    """Why a parameter's value is unusable, or None: its type (a float parameter also takes an
+    integer), its range, its choices, and a name that may not be empty. The live node's
+    descriptors enforce the same ranges; a parameter file read offline gets them here. The rest
+    is checked by the objects the values configure.
     """
+    param = PARAM_BY_NAME[name]
+    expected = type(param.default)
+    numeric = isinstance(value, int | float) and not isinstance(value, bool)
+    if expected is float and not numeric or expected is int and not (numeric and isinstance(value, int)) \
+            or expected in (str, list) and not isinstance(value, expected):
+        return f'{name} must be {_KINDS[expected]}, got {value!r}'
+    if param.low is not None and not param.low <= value <= param.high:
+        return f'{name} must be within [{param.low:g}, {param.high:g}], got {value!r}'
     if name in CHOICES and value not in CHOICES[name]:
         return f'{name} must be one of {", ".join(CHOICES[name])}, got {value!r}'
+    if name in NON_EMPTY and not value:
+        return f'{name} may not be empty'
     return None
+
+
+_KINDS = {float: 'a number', int: 'an integer', str: 'a string', list: 'a list'}
 
 
 def defaults() -> dict[str, object]:

@@ -148,6 +148,8 @@ class LayoutStream:
         """
         try:
             joints, mask = self.source.convert(points)
+            if not frame_id:  # poses in no frame cannot be placed, nor can boxes made of them
+                raise RejectedFrameError('no_frame_id', 'the message has an empty header.frame_id')
         except RejectedFrameError as rejection:
             self.reject(rejection.reason)
             raise

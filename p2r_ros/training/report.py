@@ -84,10 +84,20 @@ def evaluate_checkpoint(checkpoint: str | Path | None, data: str | Path, split: 
                    'checkpoint': str(checkpoint or 'shipped')})
     report['markdown'] = markdown_tables(report, split)
     if out is not None:
-        out = Path(out)
-        with atomic_output(out.with_suffix('.json')) as tmp:
+        json_path, markdown_path = report_paths(out)
+        with atomic_output(json_path) as tmp:
             tmp.write_text(json.dumps({k: v for k, v in report.items() if k != 'markdown'},
                                       indent=1) + '\n')
-        with atomic_output(out.with_suffix('.md')) as tmp:
+        with atomic_output(markdown_path) as tmp:
             tmp.write_text(report['markdown'])
     return report
+
+
+def report_paths(out: str | Path) -> tuple[Path, Path]:
+    """(OUT.json, OUT.md) of an output stem: a stem with dots in it (eval.v2) keeps them, and a
+    stem given with .json or .md loses that suffix.
+    """
+    stem = Path(out)
+    if stem.suffix in ('.json', '.md'):
+        stem = stem.with_suffix('')
+    return stem.with_name(stem.name + '.json'), stem.with_name(stem.name + '.md')

@@ -363,7 +363,7 @@ def test_cli_to_bag(tmp_path, dataset_dir, capsys):
         ([str(dataset_dir), '--index', '5', '--out', str(tmp_path / 'c')], 'out of range'),
         ([str(npy), '--fps', '5', '--out', str(out)], 'already exists'),
     ]:
-        assert main(['to-bag', *argv]) == 1
+        assert main(['to-bag', *argv]) == 2
         err = capsys.readouterr().err
         assert err.startswith('p2r: error: ') and reason in err and err.count('\n') == 1
     assert sorted(os.listdir(tmp_path)) == ['seq0', 'walk', 'walk.npy']

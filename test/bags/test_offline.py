@@ -15,7 +15,7 @@ from ros_graph import spin_until
 from visualization_msgs.msg import Marker, MarkerArray
 
 from p2r_ros.bags.bag import bag_topics, read_messages
-from p2r_ros.bags.offline import process_bag
+from p2r_ros.bags.offline import process_bag, process_trajectory
 from p2r_ros.bags.recording import read_ground_truth, write_recording
 from p2r_ros.cli import main
 from p2r_ros.core.layout import Prediction
@@ -44,16 +44,25 @@ def values(**changes):
     return {**defaults(), **SETTINGS, **changes}
 
 
+def run_collecting(*args, **kwargs):
+    """process_bag, and every (tick, prediction) it published, in order."""
+    published = []
+    result = process_bag(*args, on_layout=lambda tick, p: published.append((tick, p)), **kwargs)
+    assert result.layouts == len(published)
+    assert result.last is (published[-1][1] if published else None)
+    return result, published
+
+
 def test_offline_processing_is_deterministic_and_copies_the_recording(tmp_path, recording,
                                                                        shipped_predictor):
-    first = process_bag(recording, POSES, shipped_predictor, values(), out_bag=tmp_path / 'a.mcap',
-                        progress=False)
-    second = process_bag(recording, POSES, shipped_predictor, values(), out_bag=tmp_path / 'b.mcap',
-                         progress=False)
+    first, first_layouts = run_collecting(recording, POSES, shipped_predictor, values(),
+                                          out_bag=tmp_path / 'a.mcap', progress=False)
+    second, second_layouts = run_collecting(recording, POSES, shipped_predictor, values(),
+                                            out_bag=tmp_path / 'b.mcap', progress=False)
     assert first.counters == second.counters and first.counters['accepted'] == 30 * SECONDS
-    assert [(t, p) for t, p in first.predictions] == [(t, p) for t, p in second.predictions]
+    assert first_layouts == second_layouts
     # Ticks at whole multiples of the 0.5 s period of bag time, from 5 s of poses on.
-    ticks = [t for t, _ in first.predictions]
+    ticks = [t for t, _ in first_layouts]
     assert all(t % 500_000_000 == 0 for t in ticks) and len(ticks) >= 2 * (SECONDS - 5) - 1
     # Same messages (decoded: rclpy leaves CDR padding bytes unset, so raw bytes may differ there).
     a = [(m.topic, m.log_time_ns, m.decode()) for m in read_messages(tmp_path / 'a.mcap')]
@@ -64,8 +73,8 @@ def test_offline_processing_is_deterministic_and_copies_the_recording(tmp_path, 
     assert bag_topics(tmp_path / 'a.mcap')['/p2r/layout'] == 'visualization_msgs/msg/MarkerArray'
     # The markers in the bag are the predictions, stamped with the newest pose of their window.
     layouts = [m for m in read_messages(tmp_path / 'a.mcap', ['/p2r/layout'])]
-    assert len(layouts) == len(first.predictions)
-    for message, (tick, prediction) in zip(layouts, first.predictions, strict=True):
+    assert len(layouts) == len(first_layouts)
+    for message, (tick, prediction) in zip(layouts, first_layouts, strict=True):
         parsed = layout_from_markers(message.decode())
         assert message.log_time_ns == tick
         assert [b.label for b in parsed.boxes] == [b.label for b in prediction.ml.boxes]
@@ -73,10 +82,26 @@ def test_offline_processing_is_deterministic_and_copies_the_recording(tmp_path, 
             assert tick - 34_000_000 < parsed.stamp_ns <= tick
 
 
+def test_a_pose_file_gets_the_windows_its_bag_gets(recording, sample_30hz, shipped_predictor):
+    """A long pose file streams through the same windows and ticks as a bag of the same poses."""
+    start_ns = next(read_messages(recording, [POSES])).log_time_ns  # write_recording's start
+    frames = 30 * SECONDS
+    stamps = start_ns + np.round(np.arange(frames) * 1e9 / 30).astype(np.int64)
+    traj = Trajectory.from_array(sample_30hz.joints[:frames], timestamps_ns=stamps)
+    from_file = []
+    result = process_trajectory(traj, shipped_predictor, values(), progress=False,
+                                on_layout=lambda tick, p: from_file.append((tick, p)))
+    _, from_bag = run_collecting(recording, POSES, shipped_predictor, values(), progress=False)
+    assert len(from_file) >= 2 * (SECONDS - 5) - 1 and result.layouts == len(from_file)
+    assert from_file == from_bag and result.last is from_file[-1][1]
+    assert result.counters['accepted'] == 30 * SECONDS
+
+
 def test_replayed_bag_gives_the_live_node_the_offline_layouts(ros_context, executor, recording,
                                                              shipped_predictor):
-    offline = process_bag(recording, POSES, shipped_predictor, values(num_samples=0), progress=False)
-    by_stamp = {p.ml.stamp_ns: p.ml for _, p in offline.predictions}
+    _, offline = run_collecting(recording, POSES, shipped_predictor, values(num_samples=0),
+                                progress=False)
+    by_stamp = {p.ml.stamp_ns: p.ml for _, p in offline}
     node = P2RNode(shipped_predictor, context=ros_context, parameter_overrides=[
         Parameter('use_sim_time', value=True), Parameter('input_reliability', value='reliable'),
         Parameter('input_depth', value=2000), *[Parameter(k, value=v) for k, v in SETTINGS.items()]])
@@ -150,7 +175,7 @@ def test_bad_recordings_fail_in_one_line_and_leave_nothing(tmp_path, recording, 
     out, out_bag = tmp_path / 'out.json', tmp_path / 'out.mcap'
     code = main(['predict', str(bag), '--out', str(out), '--out-bag', str(out_bag), '--quiet'])
     err = capsys.readouterr().err.strip().splitlines()
-    assert code == 1 and len(err) == 1 and err[0].startswith('p2r: error:'), err
+    assert code == 2 and len(err) == 1 and err[0].startswith('p2r: error:'), err
     assert not out.exists() and not out_bag.exists()
     assert not [p for p in tmp_path.iterdir() if p.name.startswith('.out')]  # no partial files
 
@@ -161,7 +186,7 @@ def test_bad_recordings_fail_in_one_line_and_leave_nothing(tmp_path, recording, 
 ])
 def test_wrong_topics_are_named(tmp_path, recording, capsys, args, message):
     code = main(['predict', str(recording), '--out', str(tmp_path / 'o.json'), '--quiet', *args])
-    assert code == 1 and message in capsys.readouterr().err
+    assert code == 2 and message in capsys.readouterr().err
     assert not (tmp_path / 'o.json').exists()
 
 
@@ -171,13 +196,13 @@ def test_empty_bag_and_unwritable_outputs(tmp_path, recording, capsys):
     empty = tmp_path / 'empty.mcap'
     with BagWriter(empty):
         pass
-    assert main(['predict', str(empty), '--out', str(tmp_path / 'o.json'), '--quiet']) == 1
+    assert main(['predict', str(empty), '--out', str(tmp_path / 'o.json'), '--quiet']) == 2
     assert 'holds no messages' in capsys.readouterr().err
     blocker = tmp_path / 'a_file'
     blocker.write_text('')  # a path through a file is unwritable for every user, root included
-    assert main(['predict', str(recording), '--out-bag', str(blocker / 'o.mcap'), '--quiet']) == 1
-    assert 'does not exist' in capsys.readouterr().err
-    assert main(['predict', str(recording), '--out', str(blocker / 'o.json'), '--quiet']) == 1
+    assert main(['predict', str(recording), '--out-bag', str(blocker / 'o.mcap'), '--quiet']) == 2
+    assert 'not a writable directory' in capsys.readouterr().err
+    assert main(['predict', str(recording), '--out', str(blocker / 'o.json'), '--quiet']) == 2
     assert 'not a writable directory' in capsys.readouterr().err
 
 
@@ -185,7 +210,8 @@ def test_replay_console_script_stops_cleanly_and_explains_bad_bags(tmp_path, rec
     script = Path(sys.executable).parent / 'p2r_replay'
     bad = subprocess.run([str(script), str(tmp_path / 'none.mcap')], capture_output=True, text=True,
                          timeout=60)
-    assert bad.returncode == 2 and bad.stderr.strip().splitlines()[-1].startswith('p2r_replay: bag')
+    assert bad.returncode == 2 and bad.stderr.strip().splitlines() == [
+        f'p2r: error: bag {tmp_path / "none.mcap"} not found']
     proc = subprocess.Popen([str(script), str(recording), '--loop'], stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, env=os.environ.copy())
     try:
@@ -206,10 +232,11 @@ def test_sqlite3_recordings_go_through_the_same_pipeline(tmp_path, sample_30hz, 
     traj = Trajectory.from_array(sample_30hz.joints[:30 * SECONDS], fps=30.0)
     write_recording(path, traj, 30.0, storage='sqlite3')
     assert (path / 'rec_db3.db3').is_file()
-    from_db3 = process_bag(path, POSES, shipped_predictor, values(num_samples=0),
-                           out_bag=tmp_path / 'out_db3', storage='sqlite3', progress=False)
-    from_mcap = process_bag(recording, POSES, shipped_predictor, values(num_samples=0), progress=False)
-    assert [p.ml for _, p in from_db3.predictions] == [p.ml for _, p in from_mcap.predictions]
+    _, from_db3 = run_collecting(path, POSES, shipped_predictor, values(num_samples=0),
+                                 out_bag=tmp_path / 'out_db3', storage='sqlite3', progress=False)
+    _, from_mcap = run_collecting(recording, POSES, shipped_predictor, values(num_samples=0),
+                                  progress=False)
+    assert [p.ml for _, p in from_db3] == [p.ml for _, p in from_mcap]
     assert bag_topics(tmp_path / 'out_db3')['/p2r/layout'] == 'visualization_msgs/msg/MarkerArray'
 
 
@@ -219,13 +246,13 @@ def test_worker_processes_give_the_single_process_output(tmp_path, recording, sh
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # as in the workers, so that the float sums run in the same order
     try:
-        one = process_bag(recording, POSES, shipped_predictor, values(), out_bag=tmp_path / '1.mcap',
-                          progress=False)
+        _, one = run_collecting(recording, POSES, shipped_predictor, values(),
+                                out_bag=tmp_path / '1.mcap', progress=False)
     finally:
         torch.set_num_threads(threads)
-    two = process_bag(recording, POSES, shipped_predictor, values(), out_bag=tmp_path / '2.mcap',
-                      progress=False, workers=2)
-    assert [(t, p) for t, p in one.predictions] == [(t, p) for t, p in two.predictions]
+    _, two = run_collecting(recording, POSES, shipped_predictor, values(),
+                            out_bag=tmp_path / '2.mcap', progress=False, workers=2)
+    assert one == two
     assert [(m.topic, m.log_time_ns, m.decode()) for m in read_messages(tmp_path / '1.mcap')] == \
         [(m.topic, m.log_time_ns, m.decode()) for m in read_messages(tmp_path / '2.mcap')]
     with pytest.raises(ValueError, match='workers'):

@@ -358,7 +358,9 @@ def test_nan_source_joint_makes_exactly_its_dependents_missing():
     (np.zeros((53, 3)), r'shape \(T, J, 3\)'),
     (np.zeros((4, 53, 2)), r'shape \(T, J, 3\)'),
     (np.zeros((0, 53, 3)), 'no frames'),
-    ([[['x', 'y', 'z']]], 'numeric'),
+    ([[['x', 'y', 'z']]], 'real numbers, got an array of <U1'),
+    (np.zeros((4, 53, 3), dtype=np.complex64), 'real numbers, got an array of complex64'),
+    (np.zeros((4, 53, 3), dtype=bool), 'real numbers, got an array of bool'),
 ])
 def test_to_canonical_rejects_bad_input(joints, message):
     with pytest.raises(ValueError, match=message):

@@ -331,7 +331,8 @@ def test_console_script_explains_bad_parameters():
     run = subprocess.run([str(script), '--ros-args', '-p', 'convention:=sideways'], capture_output=True,
                          text=True, timeout=60)
     assert run.returncode == 2
-    assert run.stderr.strip().splitlines()[-1].startswith('p2r_node: convention must be one of ros, unity')
+    assert run.stderr.strip().splitlines() == [
+        "p2r: error: convention must be one of ros, unity, got 'sideways'"]
 
 
 def test_azure_kinect_input_follows_one_body_into_the_world_frame(ros_context, executor,

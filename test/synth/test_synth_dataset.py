@@ -99,11 +99,11 @@ def test_generate_refuses_a_non_empty_directory_and_leaves_nothing_half_written(
     out = tmp_path / 'data'
     out.mkdir()
     (out / 'precious.txt').write_text('keep me')
-    assert main(['generate', '--out', str(out), '--sequences', '2', '--quiet']) == 1
+    assert main(['generate', '--out', str(out), '--sequences', '2', '--quiet']) == 2
     assert 'not empty' in capsys.readouterr().err
     assert (out / 'precious.txt').read_text() == 'keep me'
     assert main(['generate', '--out', str(tmp_path / 'x'), '--sequences', '2', '--fps', '7',
-                 '--quiet']) == 1
+                 '--quiet']) == 2
     assert 'divide' in capsys.readouterr().err
     assert sorted(p.name for p in tmp_path.iterdir()) == ['data']
 
@@ -117,7 +117,7 @@ def test_cli_card_and_render(dataset_dir, tmp_path, capsys):
     png = tmp_path / 'sample.png'
     assert main(['render', str(dataset_dir), '0', '--out', str(png)]) == 0
     assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and png.stat().st_size > 20_000
-    assert main(['render', str(dataset_dir), '999', '--out', str(png)]) == 1
+    assert main(['render', str(dataset_dir), '999', '--out', str(png)]) == 2
     assert 'out of range' in capsys.readouterr().err
 
 

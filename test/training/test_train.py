@@ -61,7 +61,7 @@ def test_train_writes_checkpoints_and_resumes(tiny_data, tmp_path):
     assert meta['data']['val_sequences'] == min(4, val_available) >= 1
     # A second run into the same directory needs --resume, and then continues the schedule.
     assert main(['train', '--data', str(tiny_data), '--out', str(run), '--epochs', '2',
-                 '--max-train', '8', '--max-val', '4', '--quiet']) == 1
+                 '--max-train', '8', '--max-val', '4', '--quiet']) == 2
     assert main(['train', '--data', str(tiny_data), '--out', str(run), '--epochs', '2',
                  '--max-train', '8', '--max-val', '4', '--resume', '--quiet']) == 0
     history = json.loads((run / 'history.json').read_text())
@@ -127,7 +127,7 @@ def test_predict_cli_writes_json(tiny_data, tmp_path, demo_joints_path):
                                  layout='unity53', convention='unity')
     expected = Predictor.load(run / 'best').predict(traj)
     assert [b['label'] for b in data['ml']] == [b.label for b in expected.boxes]
-    assert main(['predict', str(demo_joints_path), '--out', str(out)]) == 1  # no --fps
+    assert main(['predict', str(demo_joints_path), '--out', str(out)]) == 2  # no --fps
 
 
 def test_init_starts_from_earlier_weights_of_the_same_preset(tiny_data, tmp_path):
@@ -139,14 +139,14 @@ def test_init_starts_from_earlier_weights_of_the_same_preset(tiny_data, tmp_path
     _, meta = load_checkpoint(second / 'last')
     assert meta['data']['init'] == str(first / 'best')
     assert main(['train', '--out', str(tmp_path / 'third'), '--init', str(first / 'best'),
-                 '--preset', 'paper', *args]) == 1
+                 '--preset', 'paper', *args]) == 2
     # Weights from before the scene context start it at zero; a foreign tensor is refused.
     tensors, meta = load_checkpoint(first / 'best')
     before = {k: v for k, v in tensors.items() if not k.startswith('scene.')}
     save_checkpoint(tmp_path / 'before', before, meta)
     assert main(['train', '--out', str(tmp_path / 'fourth'), '--init', str(tmp_path / 'before'), *args]) == 0
     save_checkpoint(tmp_path / 'foreign', {**tensors, 'extra.weight': torch.zeros(2)}, meta)
-    assert main(['train', '--out', str(tmp_path / 'fifth'), '--init', str(tmp_path / 'foreign'), *args]) == 1
+    assert main(['train', '--out', str(tmp_path / 'fifth'), '--init', str(tmp_path / 'foreign'), *args]) == 2
 
 
 def test_lr_replaces_the_presets_starting_rate(tiny_data, tmp_path):
@@ -157,7 +157,7 @@ def test_lr_replaces_the_presets_starting_rate(tiny_data, tmp_path):
     assert meta['train']['lr'] == 2e-4
     # Two epochs of the small preset's schedule: the second after its decay (gamma 0.1).
     assert [round(entry['lr'], 12) for entry in meta['history']] == [2e-4, 2e-5]
-    assert main(['train', '--out', str(tmp_path / 'zero'), '--lr', '0', *args]) == 1
+    assert main(['train', '--out', str(tmp_path / 'zero'), '--lr', '0', *args]) == 2
     assert not (tmp_path / 'zero').exists()
 
 
@@ -204,7 +204,7 @@ def test_calibrate_writes_a_checkpoint_with_the_fitted_map(tiny_data, tmp_path, 
     assert out.with_suffix('.safetensors').read_bytes() == \
         DEFAULT_WEIGHTS.with_suffix('.safetensors').read_bytes()
     assert main(['calibrate', '--checkpoint', str(out), '--data', str(tiny_data),
-                 '--out', str(out)]) == 1
+                 '--out', str(out)]) == 2
     assert 'would overwrite the checkpoint it calibrates' in capsys.readouterr().err
 
 
