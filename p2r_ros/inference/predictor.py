@@ -63,7 +63,10 @@ class Predictor:
         self.meta = meta or {}
         self.device = next(model.parameters()).device
         data = self.meta.get('data', {})
-        sizes = data.get('class_sizes') if isinstance(data, dict) else None
+        if not isinstance(data, dict):
+            raise CheckpointError(f'{self.meta.get("checkpoint", "checkpoint")}: checkpoint data must '
+                                  f'be a mapping, got {type(data).__name__}')
+        sizes = data.get('class_sizes')
         try:
             self.class_sizes = None if sizes is None else sizes_from_json(sizes)
         except (ValueError, TypeError, AttributeError) as error:
