@@ -1,9 +1,9 @@
 """Phantom furniture: boxes on real motion capture that involves no furniture at all.
 
 Every .npz clip in DIR (joints (T, 22, 3) SMPL order, REP 103, `fps`, optional `activity`) is one
-window, as `p2r predict clip.npz` sees it (p2r_ros.training.phantoms); every box scored at or
-above --threshold (the node's publish threshold, 0.5) is a phantom, because nobody in these
-clips touches furniture. The table
+window (p2r_ros.training.phantoms); every box published at --threshold (the node's publish
+threshold on objectness, 0.5) is a phantom, because nobody in these clips touches furniture. The
+table
 gives boxes per clip and per minute of motion by activity, for the model and for the seat rule
 (p2r_ros.training.seat_rule, whose boxes all count: it has no score threshold of its own), and the
 classes the model's phantoms take. Target: at most 0.2 phantom boxes per minute.
@@ -30,7 +30,8 @@ def main() -> None:
                         help='directory of .npz clips with no furniture in them '
                              '(default: the bundled examples/real_motion)')
     parser.add_argument('--checkpoint', help='checkpoint (default: the shipped weights)')
-    parser.add_argument('--threshold', type=float, default=0.5, help='score a box needs to count')
+    parser.add_argument('--threshold', type=float, default=0.5,
+                        help='objectness a box needs to be published (default 0.5, the node\'s)')
     args = parser.parse_args()
     paths = sorted(args.clips.glob('*.npz'))
     if not paths:
@@ -38,7 +39,8 @@ def main() -> None:
     torch.set_num_threads(1)
     model = count_phantoms(Predictor.load(args.checkpoint), paths, args.threshold)
     rule = count_phantoms(SeatRule(), paths, threshold=0.0)
-    print(f'{len(paths)} clips, {model.seconds[ALL] / 60:.1f} min, boxes scored >= {args.threshold:g}\n')
+    print(f'{len(paths)} clips, {model.seconds[ALL] / 60:.1f} min, boxes published at objectness '
+          f'{args.threshold:g}\n')
     print('| activity | clips | minutes | model boxes per clip | model per minute | '
           'rule boxes per clip | rule per minute |\n|---|---|---|---|---|---|---|')
     for group in model.activities:

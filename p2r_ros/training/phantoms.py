@@ -1,7 +1,8 @@
 """Phantom furniture: boxes a predictor reports on motion that involves no furniture at all.
 
 Real motion capture of people walking, squatting, lying on the floor or reaching up touches no
-furniture, so every box scored at or above the publish threshold on it is a phantom. Each clip
+furniture, so every box the node would publish on it is a phantom: every box whose objectness
+passes the publish threshold, whatever its score (objectness times class probability). Each clip
 is one window, as `p2r predict clip.npz` sees it; counts go per activity (the clip's `activity`
 field) and overall, per clip and per minute of motion. The rate the model card reports and the
 tests hold to is boxes per minute over all clips (target: at most 0.2). Clips are also grouped by
@@ -55,11 +56,12 @@ def clip_activity(path: Path) -> str:
 
 
 def count_phantoms(predictor: object, paths: Iterable[Path], threshold: float = 0.5) -> PhantomCount:
-    """Boxes scored >= threshold by `predictor` (a Predictor or the SeatRule) on each clip."""
+    """The boxes `predictor` (a Predictor or the SeatRule) publishes on each clip at `threshold`
+    (the model's objectness threshold; the rule's own score, 0 for all its boxes)."""
     count = PhantomCount()
     for path in paths:
         traj = load_trajectory(path)
-        found = [b for b in predictor.predict(traj).boxes if b.score >= threshold]
+        found = predictor.predict(traj, threshold=threshold).boxes
         count.classes.update(b.label for b in found)
         length = LONG if traj.duration_s >= NODE_MIN_WINDOW_S else SHORT
         for group in (clip_activity(path), length, ALL):
