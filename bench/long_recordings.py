@@ -32,7 +32,8 @@ BIN = Path(sys.executable).parent
 
 def looped(source: Path, minutes: float) -> Trajectory:
     """The source bag's poses repeated until `minutes` of 30 Hz frames."""
-    poses = np.stack([joints_from_pose_array(m.decode()) for m in read_messages(source, [RECORDED_POSES_TOPIC])])
+    messages = read_messages(source, [RECORDED_POSES_TOPIC])
+    poses = np.stack([joints_from_pose_array(m.decode()) for m in messages])
     count = int(minutes * 60 * RATE_HZ)
     joints = np.resize(poses, (count, *poses.shape[1:]))  # np.resize repeats the frames in order
     return Trajectory.from_array(joints, fps=RATE_HZ)
