@@ -57,7 +57,8 @@ def clip_activity(path: Path) -> str:
 
 def count_phantoms(predictor: object, paths: Iterable[Path], threshold: float = 0.5) -> PhantomCount:
     """The boxes `predictor` (a Predictor or the SeatRule) publishes on each clip at `threshold`
-    (the model's objectness threshold; the rule's own score, 0 for all its boxes)."""
+    (the model's objectness threshold; the rule's own score, 0 for all its boxes).
+    """
     count = PhantomCount()
     for path in paths:
         traj = load_trajectory(path)
