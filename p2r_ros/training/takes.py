@@ -8,14 +8,17 @@ which nothing is used at all (pauses and walks), where every box is a phantom. T
 those a user of such takes looks at:
 
 - class-agnostic AP@0.25 of every box over all takes (is something there, whatever it is called);
-- the share of takes with a box (score >= threshold) of IoU >= 0.25 with the object;
-- of the takes whose object is sat or lain on, the share with a seat-class box (score >=
-  threshold) under the pelvis of the seated frames;
-- the share of takes whose best box on the object (the highest scored >= threshold with IoU >=
-  0.1) has a plausible class: any seat class for a seat (a sofa called a bench is still a seat),
-  the object's own class otherwise;
-- boxes (score >= threshold) per take that overlap the object by IoU < 0.1;
-- boxes (score >= threshold) per minute of the windows that use nothing.
+- the share of takes with a published box of IoU >= 0.25 with the object;
+- of the takes whose object is sat or lain on, the share with a published seat-class box under
+  the pelvis of the seated frames;
+- the share of takes whose best published box on the object (the highest scored with IoU >= 0.1)
+  has a plausible class: any seat class for a seat (a sofa called a bench is still a seat), the
+  object's own class otherwise;
+- published boxes per take that overlap the object by IoU < 0.1;
+- published boxes per minute of the windows that use nothing.
+
+A published box is one the node would publish: the model's objectness above the threshold,
+whatever its score (objectness times class probability); the seat rule's own score.
 """
 
 from collections.abc import Sequence
@@ -98,28 +101,30 @@ def degrade(sample: Sample, noise_m: float = 0.0, rate: float | None = None,
 
 def take_scores(predictor: LayoutPredictor, single: Sequence[Take], free: Sequence[Take],
                 threshold: float = 0.5) -> dict[str, float]:
-    """The scores of the module docstring, for one predictor."""
+    """The scores of the module docstring, for one predictor. AP ranks every box a take gives;
+    the counts are of the boxes published at `threshold` (the model's objectness threshold, the
+    seat rule's own score), as a user sees them.
+    """
     found, truth, hit, seated, seat_hit, strays, plausible = [], [], 0, 0, 0, 0, 0
     for take in single:
-        layout = _predict(predictor, take)
-        boxes, labels, scores = layout.arrays()
-        found.append(metrics.ScoredBoxes(boxes, labels, scores))
+        found.append(metrics.ScoredBoxes(*_predict(predictor, take, 0.0).arrays()))
         truth.append(metrics.GroundTruth(take.box[None].astype(np.float64),
                                          np.zeros(1, dtype=np.int64)))
-        kept = scores >= threshold
-        iou = box_iou(boxes[kept], take.box[None])[:, 0] if kept.any() else np.zeros(0)
+        layout = _predict(predictor, take, threshold)
+        boxes, labels, scores = layout.arrays()
+        iou = box_iou(boxes, take.box[None])[:, 0] if len(boxes) else np.zeros(0)
         hit += bool((iou >= 0.25).any())
         strays += int((iou < 0.1).sum())
         on_it = np.flatnonzero(iou >= 0.1)
         if len(on_it):
-            best = CLASSES[labels[kept][on_it[np.argmax(scores[kept][on_it])]]]
+            best = CLASSES[labels[on_it[np.argmax(scores[on_it])]]]
             truth_label = take.sample.furniture_labels[take.item]
             plausible += best == truth_label or (best in SEAT_CLASSES and truth_label in SEAT_CLASSES)
         if take.kind in SEATED_USES:
             seated += 1
-            seat_hit += _seat_under_pelvis(take, layout, threshold)
+            seat_hit += _seat_under_pelvis(take, layout)
     agnostic = metrics.evaluate(*metrics.class_agnostic(found, truth), iou_thresholds=(0.25,))
-    free_boxes = sum(int((_predict(predictor, t).arrays()[2] >= threshold).sum()) for t in free)
+    free_boxes = sum(len(_predict(predictor, t, threshold).boxes) for t in free)
     free_minutes = sum((t.end - t.first) / t.sample.fps for t in free) / 60.0
     return {
         'takes': len(single), 'seated_takes': seated, 'free_takes': len(free),
@@ -132,12 +137,12 @@ def take_scores(predictor: LayoutPredictor, single: Sequence[Take], free: Sequen
     }
 
 
-def _predict(predictor: LayoutPredictor, take: Take) -> Layout:
-    return predictor.predict(Trajectory.from_array(take.joints, fps=take.sample.fps), threshold=0.0)
+def _predict(predictor: LayoutPredictor, take: Take, threshold: float) -> Layout:
+    return predictor.predict(Trajectory.from_array(take.joints, fps=take.sample.fps),
+                             threshold=threshold)
 
 
-def _seat_under_pelvis(take: Take, layout: Layout, threshold: float) -> bool:
-    """A seat-class box scored >= threshold under the mean pelvis of the frames using the seat."""
+def _seat_under_pelvis(take: Take, layout: Layout) -> bool:
+    """A published seat-class box under the mean pelvis of the frames using the seat."""
     using = take.sample.active_item[take.first:take.end] == take.item
-    seat = seat_under(take.joints[using, ROOT].astype(np.float64).mean(axis=0), layout)
-    return seat is not None and seat.score >= threshold
+    return seat_under(take.joints[using, ROOT].astype(np.float64).mean(axis=0), layout) is not None
