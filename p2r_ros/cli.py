@@ -440,7 +440,8 @@ def build_parser() -> argparse.ArgumentParser:
                     ' resampled to --rate; a dataset sequence (with --index) also gets its ground-truth'
                     ' boxes as a MarkerArray on /p2r/ground_truth every 2 s.')
     bag.add_argument('input', help='dataset directory (with --index), or a .npy / .npz recording')
-    bag.add_argument('--out', required=True, help='output bag directory')
+    bag.add_argument('--out', required=True,
+                     help='output bag: a directory, or a single .mcap file (--storage mcap)')
     bag.add_argument('--index', type=int, help='sequence index within a dataset directory')
     bag.add_argument('--rate', type=float, default=30.0, help='message rate in Hz (default 30)')
     bag.add_argument('--storage', default='mcap', choices=('mcap', 'sqlite3'),
