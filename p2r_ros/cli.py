@@ -270,10 +270,10 @@ def _demo(args: argparse.Namespace) -> None:
         truth = read_ground_truth(bag)
         result.last.write_json(out / f'{stem}.json')
         title = (f'{bag.name}: the last {result.last_window.duration_s:.0f} s window, '
-                 f'{len(result.predictions)} layouts over the recording')
+                 f'{result.layouts} layouts over the recording')
         render_prediction(result.last_window, result.last, out / f'{stem}.png', title=title, truth=truth)
         render_prediction_html(result.last_window, result.last, out / f'{stem}.html', truth=truth)
-        print(f'  {result.counters["received"]} pose messages, {len(result.predictions)} layouts; '
+        print(f'  {result.counters["received"]} pose messages, {result.layouts} layouts; '
               f'{out / stem}.mcap (input + markers), .json, .png, .html')
         if truth is not None:
             print('\n' + layout_vs_truth(result.last.ml, *truth))

@@ -267,8 +267,8 @@ def test_a_signal_during_a_bag_run_leaves_no_partial_bag(library, tmp_path, sign
     _stage(library, tmp_path, 'rec.mcap')
     before = _snapshot(tmp_path)
     proc = subprocess.Popen([str(BIN / 'p2r'), 'predict', str(tmp_path / 'rec.mcap'), '--out-bag',
-                             str(tmp_path / 'o.mcap')], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+                             str(tmp_path / 'o.mcap'), '--quiet'], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 60
     while not [p for p in tmp_path.iterdir() if 'partial' in p.name] and time.monotonic() < deadline:
         time.sleep(0.02)  # until the output bag is being written

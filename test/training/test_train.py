@@ -205,7 +205,7 @@ def test_calibrate_writes_a_checkpoint_with_the_fitted_map(tiny_data, tmp_path, 
         DEFAULT_WEIGHTS.with_suffix('.safetensors').read_bytes()
     assert main(['calibrate', '--checkpoint', str(out), '--data', str(tiny_data),
                  '--out', str(out)]) == 2
-    assert 'would overwrite the checkpoint it calibrates' in capsys.readouterr().err
+    assert 'would overwrite the input' in capsys.readouterr().err
 
 
 def test_validation_sees_each_sequence_as_one_node_window(tiny_data):
