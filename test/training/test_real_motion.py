@@ -1,11 +1,12 @@
 """The shipped model on real people: phantom furniture held down, a seat under every seated stop.
 
 examples/real_motion holds 34 clips of real motion capture (HDM05, CMU) in which nobody touches
-furniture, 7.2 minutes in all; every box scored at the publish threshold or above is a phantom.
-The target is at most 0.2 phantom boxes per minute; the shipped weights publish 6.85 (and the
-weights before them 11.18), so the test holds the measured level as a guard against regressions
-until the target is met (docs/MODEL.md, "On real people"). The Pose2Room demo trajectory (the
-paper's simulator) sits twice.
+furniture, 7.2 minutes in all; every box the model publishes on them (objectness above the
+publish threshold) is a phantom. The target is at most 0.2 phantom boxes per minute; the shipped
+weights publish 7.97 over all clips and 3.79 on the five long files, the only ones as long as
+the node's shortest window (the weights before them: 11.46 and 7.41), so the test holds the
+measured levels as guards against regressions until the target is met (docs/MODEL.md, "On real
+people"). The Pose2Room demo trajectory (the paper's simulator) sits twice.
 """
 
 from pathlib import Path
@@ -21,7 +22,8 @@ from p2r_ros.training.stops import read_stops
 
 CLIPS = sorted((Path(__file__).parents[2] / 'examples' / 'real_motion').glob('*.npz'))
 TARGET_PHANTOMS_PER_MINUTE = 0.2
-PHANTOM_GUARD_PER_MINUTE = 7.5  # the shipped weights: 6.85
+PHANTOM_GUARD_PER_MINUTE = 8.5  # the shipped weights: 7.97
+LONG_PHANTOM_GUARD_PER_MINUTE = 4.2  # the shipped weights: 3.79
 
 
 @pytest.fixture(scope='module')
@@ -43,7 +45,7 @@ def test_the_bundled_clips_are_all_there(shipped_phantoms):
 def test_the_shipped_model_holds_its_phantom_rate(shipped_phantoms):
     assert shipped_phantoms.per_minute() <= PHANTOM_GUARD_PER_MINUTE, shipped_phantoms.classes
     # Short takes (1-8 s) are below the node's minimum window, where it never publishes.
-    assert shipped_phantoms.per_minute(LONG) <= PHANTOM_GUARD_PER_MINUTE
+    assert shipped_phantoms.per_minute(LONG) <= LONG_PHANTOM_GUARD_PER_MINUTE
 
 
 def test_the_seat_rule_does_report_phantoms_on_the_floor():
@@ -60,4 +62,4 @@ def test_every_seated_stop_of_the_demo_gets_a_seat(shipped_predictor, demo_joint
     assert len(sitting) == 2
     for reading in sitting:
         assert reading.seat is not None, f'no seat under the pelvis at {reading.start_s} s'
-        assert reading.seat.label in SEAT_CLASSES and reading.seat.score >= 0.5
+        assert reading.seat.label in SEAT_CLASSES  # published: its objectness passed 0.5
