@@ -15,7 +15,6 @@ from typing import TYPE_CHECKING
 
 from p2r_ros.core.entry import debugging, run_program
 from p2r_ros.core.files import check_outputs
-from p2r_ros.synth.behaviour import LATEST, PROFILES
 
 if TYPE_CHECKING:  # the commands import what they need when they run, to start fast
     from p2r_ros.bags.offline import OfflineResult
@@ -305,6 +304,8 @@ def _add_pose_file_arguments(parser: argparse.ArgumentParser) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of `p2r` and its subcommands."""
+    from p2r_ros.synth.behaviour import LATEST, PROFILES
+
     parser = argparse.ArgumentParser(
         prog='p2r', description='Pose2Room for ROS 2: furniture layouts from human pose streams.')
     commands = parser.add_subparsers(dest='command', required=True, metavar='COMMAND')

@@ -56,3 +56,13 @@ def test_the_generator_bag_and_picture_tools_do_not_load_torch(module):
     loaded = subprocess.run([sys.executable, '-c', probe], capture_output=True, text=True, check=True)
     torch, node = loaded.stdout.split()
     assert torch == 'False' and node == 'False'
+
+
+def test_the_console_programs_start_on_the_standard_library():
+    """`p2r`, `p2r_node` and `p2r_replay` import p2r_ros.cli first: it must load neither numpy nor
+    torch nor rclpy, so that their signal and error handling (core/entry.py) is in place within
+    milliseconds, before any Ctrl-C can meet an import half done."""
+    probe = ('import sys, p2r_ros.cli; '
+             'print(sorted(m for m in ("numpy", "torch", "rclpy") if m in sys.modules))')
+    loaded = subprocess.run([sys.executable, '-c', probe], capture_output=True, text=True, check=True)
+    assert loaded.stdout.strip() == '[]'
