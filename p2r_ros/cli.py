@@ -58,11 +58,8 @@ def _render(args: argparse.Namespace) -> None:
 
 
 def _train(args: argparse.Namespace) -> None:
-    from p2r_ros.inference.checkpoint import checkpoint_paths
     from p2r_ros.training.train import train
 
-    inputs = [*args.data, *(checkpoint_paths(args.init) if args.init else ())]
-    check_outputs(inputs, {'--out': args.out}, directories=('--out',))
     final = train(args.data, args.preset, args.out, split_level=args.split, epochs=args.epochs,
                   resume=args.resume, seed=args.seed, max_train=args.max_train,
                   max_val=args.max_val, workers=args.workers, init=args.init, lr=args.lr,
@@ -72,12 +69,8 @@ def _train(args: argparse.Namespace) -> None:
 
 
 def _evaluate(args: argparse.Namespace) -> None:
-    from p2r_ros.inference.checkpoint import checkpoint_paths
-    from p2r_ros.training.report import evaluate_checkpoint, report_paths
+    from p2r_ros.training.report import evaluate_checkpoint
 
-    if args.out is not None:
-        check_outputs([*checkpoint_paths(args.checkpoint), args.data],
-                      dict(zip(('--out (.json)', '--out (.md)'), report_paths(args.out), strict=True)))
     report = evaluate_checkpoint(args.checkpoint, args.data, args.split, args.out,
                                  hypotheses=args.hypotheses, seed=args.seed,
                                  limit=args.limit, progress=not args.quiet)
@@ -85,12 +78,8 @@ def _evaluate(args: argparse.Namespace) -> None:
 
 
 def _calibrate(args: argparse.Namespace) -> None:
-    from p2r_ros.inference.checkpoint import checkpoint_paths
     from p2r_ros.training.recalibrate import calibrate_checkpoint
 
-    check_outputs([*checkpoint_paths(args.checkpoint), args.data],
-                  dict(zip(('--out (.safetensors)', '--out (.json)'), checkpoint_paths(args.out),
-                           strict=True)))
     before, after, record = calibrate_checkpoint(args.checkpoint, args.data, args.out,
                                                  split=args.split, every=args.every)
     print(f'fitted on {record["proposals"]} proposals of {record["sequences"]} {args.split} '

@@ -108,9 +108,7 @@ def process_trajectory(traj: Trajectory, predictor: Predictor, values: Mapping[s
     frames = ((int(stamp), None, (int(stamp), traj.frame_id, joints))
               for stamp, joints in zip(traj.timestamps_ns, traj.joints, strict=True))
     run.feed(tqdm(frames, desc='frames', unit='frame', total=len(traj), disable=not progress))
-    run.result.counters = {**stream.counters(), 'inferences': run.result.layouts,
-                           'stale_clears': run.output.stale_clears}
-    return run.result
+    return run.finished()
 
 
 def process_bag(bag: str | Path, topic: str, predictor: Predictor, values: Mapping[str, object],
@@ -145,9 +143,7 @@ def process_bag(bag: str | Path, topic: str, predictor: Predictor, values: Mappi
     finally:
         if pool is not None:
             pool.shutdown(cancel_futures=True)
-    run.result.counters = {**stream.counters(), 'inferences': run.result.layouts,
-                           'stale_clears': run.output.stale_clears}
-    return run.result
+    return run.finished()
 
 
 class _BagRun:
@@ -168,6 +164,12 @@ class _BagRun:
         self.pending: deque = deque()  # ('tick', at_ns, job, future) or ('raw', topic, type, data, at_ns)
         self.ticks_pending = 0
         self._write_at_ns = 0  # log time of the markers being written
+
+    def finished(self) -> OfflineResult:
+        """The result of the whole run, with the stream's and the output's counters."""
+        self.result.counters = {**self.stream.counters(), 'inferences': self.result.layouts,
+                                'stale_clears': self.output.stale_clears}
+        return self.result
 
     def _write_markers(self, topic: str, data: bytes) -> None:
         if self.writer is not None:

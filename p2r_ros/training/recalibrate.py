@@ -14,6 +14,7 @@ checkpoint has the same tensors; its decode settings carry the map, and its JSON
 import dataclasses
 from pathlib import Path
 
+from p2r_ros.core.files import check_outputs
 from p2r_ros.inference.checkpoint import checkpoint_paths, load_checkpoint, save_checkpoint
 from p2r_ros.inference.predictor import Predictor
 from p2r_ros.model.decode import calibrate
@@ -29,9 +30,11 @@ MIN_OBJECTNESS = 0.1  # proposals below it are the thousands nobody sees; they w
 def calibrate_checkpoint(checkpoint: str | Path, data: str | Path, out: str | Path,
                          split: str = 's1/val', every: int = 1,
                          window_s: float = 120.0) -> tuple[Reliability, Reliability, dict]:
-    """Fit, write `out`, and return the reliability before and after and the record written."""
-    if checkpoint_paths(out)[1].resolve() == checkpoint_paths(checkpoint)[1].resolve():
-        raise ValueError(f'--out {out} would overwrite the checkpoint it calibrates; name another')
+    """Fit, write `out`, and return the reliability before and after and the record written.
+    An `out` that would overwrite the checkpoint or the data is refused before any work.
+    """
+    check_outputs([*checkpoint_paths(checkpoint), data],
+                  dict(zip(('--out (.safetensors)', '--out (.json)'), checkpoint_paths(out), strict=True)))
     predictor = Predictor.load(checkpoint)
     identity = dataclasses.replace(predictor.decode_config, objectness_scale=1.0,
                                    objectness_shift=0.0)

@@ -6,10 +6,11 @@ from pathlib import Path
 
 import numpy as np
 
-from p2r_ros.core.files import atomic_output
+from p2r_ros.core.files import atomic_output, check_outputs
 from p2r_ros.core.geometry import box_iou
 from p2r_ros.core.layout import Layout
-from p2r_ros.inference.predictor import Predictor
+from p2r_ros.inference.checkpoint import checkpoint_paths
+from p2r_ros.inference.predictor import DEFAULT_WEIGHTS, Predictor
 from p2r_ros.training.data import open_dataset
 from p2r_ros.training.evaluation import detect, evaluation_examples, ground_truth, score
 
@@ -68,9 +69,14 @@ def layout_vs_truth(layout: Layout, boxes: np.ndarray, labels: Sequence[str], io
 def evaluate_checkpoint(checkpoint: str | Path | None, data: str | Path, split: str,
                         out: str | Path | None = None, hypotheses: int = 10, seed: int = 0,
                         limit: int | None = None, progress: bool = True) -> dict:
-    """Score a checkpoint on `split`/test; write OUT.json and OUT.md when out is given."""
+    """Score a checkpoint on `split`/test; write OUT.json and OUT.md when out is given (refused
+    before any work if they would overwrite the checkpoint or the data).
+    """
     if split not in PAPER_MAP_AT_05:
         raise ValueError(f'split must be s1 or s2, got {split!r}')
+    if out is not None:
+        check_outputs([*checkpoint_paths(checkpoint or DEFAULT_WEIGHTS), data],
+                      dict(zip(('--out (.json)', '--out (.md)'), report_paths(out), strict=True)))
     predictor = Predictor.load(checkpoint)
     samples = list(open_dataset(data, f'{split}/test'))[:limit]
     if not samples:

@@ -24,8 +24,14 @@ from torch.utils.data import DataLoader, DistributedSampler
 from tqdm import tqdm
 
 from p2r_ros.core.classes import CLASSES
-from p2r_ros.core.files import atomic_output, sha256_file
-from p2r_ros.inference.checkpoint import OPTIMIZER_PREFIX, load_checkpoint, model_tensors, save_checkpoint
+from p2r_ros.core.files import atomic_output, check_outputs, sha256_file
+from p2r_ros.inference.checkpoint import (
+    OPTIMIZER_PREFIX,
+    checkpoint_paths,
+    load_checkpoint,
+    model_tensors,
+    save_checkpoint,
+)
 from p2r_ros.model import (
     LOSS_TERMS,
     DecodeConfig,
@@ -164,6 +170,8 @@ def train(data: str | Path | Sequence[str | Path], preset: str, out: str | Path,
     out = Path(out)
     if not datasets:
         raise ValueError('no dataset to train on')
+    check_outputs([*datasets, *(checkpoint_paths(init) if init is not None else ())], {'--out': out},
+                  directories=('--out',))
     hashes = [sha256_file(root / MANIFEST) if (root / MANIFEST).is_file() else str(root.resolve())
               for root in datasets]
     if len(set(hashes)) < len(hashes):
