@@ -28,10 +28,11 @@ def check_outputs(inputs: Iterable[str | Path], outputs: Mapping[str, str | Path
     """Refuse, before any work is spent, outputs that would destroy an input or each other.
 
     `outputs` maps each output's option name (for the message) to its path, None where not
-    given; those named in `directories` are written as directories (a bag, a dataset, a run).
-    An output may not be an input, lie inside one or hold one (by resolved path, and by inode for
-    links), name the same place as another output, be an existing directory where a file is
-    written, or sit in a directory that does not exist or cannot be written.
+    given; those named in `directories` are written as directories (a bag, a dataset, a run),
+    made with any parents they lack. An output may not be an input, lie inside one or hold one
+    (by resolved path, and by inode for links), name the same place as another output, be an
+    existing directory where a file is written, or sit in a directory that does not exist (for a
+    directory output: whose nearest existing ancestor is not a directory) or cannot be written.
     """
     given = {name: Path(path) for name, path in outputs.items() if path is not None}
     sources = [Path(source) for source in inputs]
@@ -42,6 +43,8 @@ def check_outputs(inputs: Iterable[str | Path], outputs: Mapping[str, str | Path
             if _overlap(path, source):
                 raise ValueError(f'{name} {path} would overwrite the input {source}: choose another path')
         parent = path.resolve().parent
+        while name in directories and not parent.exists() and parent != parent.parent:
+            parent = parent.parent
         if not parent.is_dir() or not os.access(parent, os.W_OK):
             raise ValueError(f'cannot write {name} {path}: {parent} is not a writable directory')
     for (first, a), (second, b) in itertools.combinations(given.items(), 2):
