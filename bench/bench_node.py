@@ -67,13 +67,20 @@ def motion(seed: int = 5) -> np.ndarray:
     return sample.joints
 
 
+def pose_payloads(joints: np.ndarray, rate: float) -> list[bytes]:
+    """The 30 fps sequence at `rate` as serialised PoseArrays, to be stamped at publish (stamped).
+
+    Serialised once: the publisher shares the node's two cores, and building 22 Pose objects per
+    message would cost it more CPU than the node spends taking them.
+    """
+    up = resample_to_rate(Trajectory.from_array(joints, fps=30.0), rate).joints
+    return [serialize_message(pose_array(frame, 0, 'world')) for frame in up]
+
+
 def run_rate(rate: float, seconds: float, joints: np.ndarray, inference_hz: float,
              threads: int) -> dict:
     """One node process fed at `rate` for `seconds`."""
-    up = resample_to_rate(Trajectory.from_array(joints, fps=30.0), rate).joints
-    # Serialised once, stamped at publish: the publisher shares the node's two cores, and building
-    # 22 Pose objects per message would cost it more CPU than the node spends taking them.
-    payloads = [serialize_message(pose_array(frame, 0, 'world')) for frame in up]
+    payloads = pose_payloads(joints, rate)
     node_proc = subprocess.Popen(
         [str(Path(sys.executable).parent / 'p2r_node'), '--ros-args', '-p',
          f'inference_rate_hz:={inference_hz}', '-p', 'diagnostics_period_s:=1.0',

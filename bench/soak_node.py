@@ -39,20 +39,16 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
-from bench_node import motion, process_sample, stamped
+from bench_node import motion, pose_payloads, process_sample, stamped
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseArray
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
-from rclpy.serialization import serialize_message
 from visualization_msgs.msg import MarkerArray
 
-from p2r_ros.bags.recording import resample_to_rate
 from p2r_ros.core.files import atomic_output
-from p2r_ros.core.trajectory import Trajectory
 from p2r_ros.messages.markers import stamp_from_msg
-from p2r_ros.messages.poses import pose_array
 from p2r_ros.messages.topics import DIAGNOSTICS_TOPIC, LAYOUT_TOPIC, POSES_TOPIC, SAMPLES_TOPIC
 from p2r_ros.ros.process import ros_process
 
@@ -294,8 +290,7 @@ def main() -> None:
     # Discovery on this host only; its own domain, so that a bench_node.py run beside it is not fed too.
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     os.environ.setdefault('ROS_DOMAIN_ID', '78')
-    up = resample_to_rate(Trajectory.from_array(motion(), fps=30.0), args.rate).joints
-    payloads = [serialize_message(pose_array(frame, 0, 'world')) for frame in up]
+    payloads = pose_payloads(motion(), args.rate)
     print(f'{len(payloads)} poses ({len(payloads) / args.rate:.0f} s of motion, looped) at {args.rate:g} Hz '
           f'for {args.minutes:g} min; a row every {args.interval:g} s', flush=True)
     with ros_process() as stop:
