@@ -1,12 +1,14 @@
 """A person's pose trajectory in the canonical form everything downstream expects.
 
-Whatever the source (a file, a bag, a live topic), a Trajectory holds SMPL-22 joints in REP 103
+Whatever the source (an array, a BVH or MVNX motion-capture file, a bag, a live topic), a
+Trajectory holds SMPL-22 joints in REP 103
 metres, a mask of the joints actually observed, and one capture time per frame in integer
 nanoseconds: conversion from the source's layout and convention happens once, here.
 """
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -64,6 +66,60 @@ class Trajectory:
             raise ValueError(f'joint coordinates beyond {MAX_ABS_COORDINATE_M:g} m: are they in '
                              f'millimetres? (largest {np.abs(present).max():.3g})')
         return cls(joints=canonical, mask=mask, timestamps_ns=stamps, frame_id=frame_id)
+
+    @classmethod
+    def from_bvh(
+        cls,
+        path: str | Path,
+        joint_map: str | Path | Mapping[str, str | Mapping[str, float]] | None = None,
+        units: str | float = 'auto',
+        up_axis: str = 'auto',
+        handedness: str = 'auto',
+        floor: str = 'auto',
+        fps: float | None = None,
+        frame_id: str = 'world',
+    ) -> 'Trajectory':
+        """A BVH file's joints by forward kinematics of its own hierarchy, mapped onto SMPL-22 by
+        joint names, in REP 103 metres with the floor at z = 0 (core/mocap/).
+
+        `joint_map` (a YAML path or a mapping) names the file's joint, or a blend, for SMPL joints
+        the names do not give. `units` ('auto', 'm', 'cm', 'mm', 'inch', 'cmu' or metres per unit),
+        `up_axis` ('auto', 'y', 'z') and `handedness` ('auto', 'right', 'left') are detected from
+        the body unless given. `floor`: 'auto' keeps the file's zero where the feet touch it,
+        else puts the floor under the feet; 'file' or 'feet' force one. `fps` overrides the
+        file's Frame Time. A malformed file raises a MocapError (a ValueError) of one line.
+        """
+        from p2r_ros.core.mocap.recording import load_bvh
+
+        recording = load_bvh(path, joint_map=joint_map, units=units, up_axis=up_axis,
+                             handedness=handedness, floor=floor, fps=fps)
+        return cls.from_array(recording.joints, timestamps_ns=recording.timestamps_ns,
+                              frame_id=frame_id)
+
+    @classmethod
+    def from_mvnx(
+        cls,
+        path: str | Path,
+        joint_map: str | Path | Mapping[str, str | Mapping[str, float]] | None = None,
+        units: str | float = 'm',
+        up_axis: str = 'z',
+        handedness: str = 'right',
+        floor: str = 'auto',
+        fps: float | None = None,
+        frame_id: str = 'world',
+    ) -> 'Trajectory':
+        """An Xsens MVNX file's segment positions (the xsens23 layout) in REP 103 metres.
+
+        MVNX is metres, z up and right-handed by its specification, hence the defaults; the
+        other arguments are those of from_bvh. Stamps follow the frames' indices, so a dropped
+        frame stays a gap.
+        """
+        from p2r_ros.core.mocap.recording import load_mvnx
+
+        recording = load_mvnx(path, joint_map=joint_map, units=units, up_axis=up_axis,
+                              handedness=handedness, floor=floor, fps=fps)
+        return cls.from_array(recording.joints, timestamps_ns=recording.timestamps_ns,
+                              frame_id=frame_id)
 
     def __len__(self) -> int:
         return len(self.joints)
