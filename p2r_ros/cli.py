@@ -315,7 +315,8 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument('--behaviour', type=int, choices=sorted(PROFILES), default=LATEST,
                      help='behaviour profile: 1 rebuilds the first datasets (every stop an '
                           'interaction), 2 adds pauses, varied seating and sparse rooms, 3 adds '
-                          f'squats and high reaches (default {LATEST}; docs/DATASET.md)')
+                          'squats and high reaches, 4 exercise (kicks, throws, jogging) '
+                          f'(default {LATEST}; docs/DATASET.md)')
     gen.add_argument('--force', action='store_true', help='replace a non-empty output directory')
     gen.add_argument('--quiet', action='store_true', help='no progress bar')
     gen.set_defaults(run=_generate)

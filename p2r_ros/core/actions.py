@@ -13,6 +13,9 @@ GRAB = 'grab'
 # Squats (one or several, hands free) use nothing either; appended, so older ids keep their meaning.
 SQUAT = 'squat'
 
-# Per-frame action labels. 'walk', 'idle' and 'squat' happen between interactions.
-ACTIONS: tuple[str, ...] = ('idle', 'walk', *INTERACTIONS, GRAB, SQUAT)
+# Kicks, knee lifts, throws, stretches and jogging at a free spot (p2r_ros.synth.exercise).
+EXERCISE = 'exercise'
+
+# Per-frame action labels. 'walk', 'idle', 'squat' and 'exercise' happen between interactions.
+ACTIONS: tuple[str, ...] = ('idle', 'walk', *INTERACTIONS, GRAB, SQUAT, EXERCISE)
 ACTION_INDEX: dict[str, int] = {name: i for i, name in enumerate(ACTIONS)}

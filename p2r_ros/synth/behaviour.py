@@ -11,6 +11,9 @@ side, and rooms from sparse to full with stools, low benches and long sofas. The
 those of docs/DATASET.md's sources (design/GENERATOR_FACTS.md). Profile 3 is profile 2 with more
 of the motion that looks like a seat and is none: squats on the spot (the pelvis as low as on a
 bench, but over the feet) and reaches up into free space, and a few more pauses per interaction.
+Profile 4 is profile 3 with exercise at free spots (p2r_ros.synth.exercise: kicks, knee lifts,
+throws, stretches, jogging on the spot or round a circle), the sport and gym motion of real
+recordings that the earlier profiles never made and the model read as furniture use.
 
 Every profile stays exactly reproducible: its code paths draw the same random numbers as before
 the later profiles existed, so `--behaviour 1` or `2` rebuilds an old dataset byte for byte.
@@ -26,7 +29,7 @@ import numpy as np
 # on it, squatting, reaching up where there is no furniture. Kinds are only ever appended: a
 # profile's zero weights for later kinds leave its random draws as they were.
 PAUSE_KINDS: tuple[str, ...] = ('stand', 'floor_pick', 'floor_sit', 'floor_lie', 'squat',
-                                'reach_high')
+                                'reach_high', 'exercise')
 
 
 @dataclass(frozen=True)
@@ -82,22 +85,27 @@ def log_uniform(rng: np.random.Generator, low: float, high: float) -> float:
 
 
 VIRTUALHOME = Behaviour(
-    version=1, target_mix=(0.0, 0.0, 0.0, 1.0), pause_rate=0.0, pause_weights=(1.0, 0, 0, 0, 0, 0),
+    version=1, target_mix=(0.0, 0.0, 0.0, 1.0), pause_rate=0.0, pause_weights=(1.0, 0, 0, 0, 0, 0, 0),
     pause_s=(1.0, 1.0), seated_s={}, sit_down_s=(1.1, 1.6), stand_up_s=(1.0, 1.5),
     recline=(0.0, 0.0), side_lying_p=0.0, seated_hands_p=(1.0, 0.0, 0.0, 0.0),
     sparse_room_p=0.0, furniture=1)
 
 HOUSEHOLD = Behaviour(
     version=2, target_mix=(0.12, 0.25, 0.25, 0.38), pause_rate=1.2,
-    pause_weights=(0.55, 0.2, 0.12, 0.13, 0.0, 0.0), pause_s=(2.0, 40.0),
+    pause_weights=(0.55, 0.2, 0.12, 0.13, 0.0, 0.0, 0.0), pause_s=(2.0, 40.0),
     seated_s={'sit': (3.0, 75.0), 'lie': (8.0, 75.0), 'type': (5.0, 60.0)},
     sit_down_s=(1.0, 2.5), stand_up_s=(1.0, 2.5), recline=(0.0, 0.52), side_lying_p=0.4,
     seated_hands_p=(0.4, 0.25, 0.2, 0.15), sparse_room_p=0.35, furniture=2)
 
 ACTIVE_HOUSEHOLD = dataclasses.replace(
-    HOUSEHOLD, version=3, pause_rate=1.5, pause_weights=(0.38, 0.14, 0.1, 0.1, 0.18, 0.1))
+    HOUSEHOLD, version=3, pause_rate=1.5, pause_weights=(0.38, 0.14, 0.1, 0.1, 0.18, 0.1, 0.0))
 
-PROFILES: dict[int, Behaviour] = {b.version: b for b in (VIRTUALHOME, HOUSEHOLD, ACTIVE_HOUSEHOLD)}
+EXERCISING_HOUSEHOLD = dataclasses.replace(
+    ACTIVE_HOUSEHOLD, version=4, pause_rate=1.7,
+    pause_weights=(0.32, 0.13, 0.08, 0.09, 0.15, 0.09, 0.14))
+
+PROFILES: dict[int, Behaviour] = {b.version: b for b in (VIRTUALHOME, HOUSEHOLD, ACTIVE_HOUSEHOLD,
+                                                         EXERCISING_HOUSEHOLD)}
 LATEST = max(PROFILES)
 
 

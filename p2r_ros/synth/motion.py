@@ -12,11 +12,12 @@ from dataclasses import replace
 
 import numpy as np
 
-from p2r_ros.core.actions import ACTION_INDEX, GRAB, INTERACTIONS, SQUAT
+from p2r_ros.core.actions import ACTION_INDEX, EXERCISE, GRAB, INTERACTIONS, SQUAT
 from p2r_ros.core.geometry import wrap_angle
 from p2r_ros.core.skeleton import JOINT_INDEX
 from p2r_ros.synth.behaviour import VIRTUALHOME, Behaviour
 from p2r_ros.synth.body import Body
+from p2r_ros.synth.exercise import exercise
 from p2r_ros.synth.gait import (
     SIDE_SIGN,
     Chunk,
@@ -107,7 +108,7 @@ def _vector(value: object, size: int, name: str) -> np.ndarray:
 def _check_spec(spec: object, index: int) -> None:
     if not isinstance(spec, InteractionSpec):
         raise ValueError(f'leg {index}: spec must be an InteractionSpec, got {type(spec)}')
-    if spec.kind not in (*INTERACTIONS, GRAB, PAUSE, SQUAT):
+    if spec.kind not in (*INTERACTIONS, GRAB, PAUSE, SQUAT, EXERCISE):
         raise ValueError(f'leg {index}: unknown interaction kind {spec.kind!r}')
     if not isinstance(spec.item_index, int | np.integer) or not -1 <= spec.item_index < 2 ** 15:
         raise ValueError(f'leg {index}: item_index must be an int16 index, got '
@@ -309,7 +310,7 @@ def _stand_off(body: Body, rng: np.random.Generator) -> float:
 def _approach(body: Body, stance: Stance, spec: InteractionSpec, rng: np.random.Generator,
               fps: float) -> tuple[list[Chunk], Stance]:
     """Step (and turn) from the end of the walk to where the interaction starts, facing it."""
-    if spec.kind in (PAUSE, SQUAT):  # turn on the spot to face wherever the pause faces
+    if spec.kind in (PAUSE, SQUAT, EXERCISE):  # turn on the spot to face wherever it faces
         return shuffle(body, stance, np.asarray(spec.stand_xy, dtype=np.float64), spec.facing_yaw,
                        rng, fps)
     if spec.kind in ('sit', 'type'):
@@ -345,6 +346,9 @@ def _interact(body: Body, stance: Stance, spec: InteractionSpec, rng: np.random.
         return _idle(body, stance, spec.duration_s, rng, fps), stance  # perform labels it
     if spec.kind == SQUAT:
         return _squat(body, stance, spec.duration_s, rng, fps), stance
+    if spec.kind == EXERCISE:
+        moves = exercise(body, stance, _times(spec.duration_s, fps), rng, spec.jog)
+        return Chunk(moves, EXERCISE), stance
     if spec.kind in REACH_KINDS:
         return _reach(body, stance, spec, rng, fps)
     return _seated(body, stance, spec, rng, fps, style)

@@ -9,13 +9,18 @@ it like any interaction and no box is ever made of it:
   clears the furniture and the walls;
 - squat: one or several squats on the spot, the pelvis as low as on a low bench but over the feet;
 - reach_high: a 'grab' at a point 1.6-2.0 m up in front of the person, where no furniture stands
-  (a shelf the data does not have, a light bulb, a curtain).
+  (a shelf the data does not have, a light bulb, a curtain);
+- exercise: kicks, knee lifts, throws, stretches and jogging (p2r_ros.synth.exercise), on the spot
+  or round a circle that runs clear of the furniture.
 """
+
+from dataclasses import replace
 
 import numpy as np
 
-from p2r_ros.core.actions import GRAB, SQUAT
+from p2r_ros.core.actions import EXERCISE, GRAB, SQUAT
 from p2r_ros.synth.behaviour import Behaviour, log_uniform
+from p2r_ros.synth.exercise import circle_points, jog_circle
 from p2r_ros.synth.furniture import standable
 from p2r_ros.synth.navigation import Navigator
 from p2r_ros.synth.scene import InteractionSpec, Room
@@ -28,6 +33,8 @@ _SQUAT_REPS = (1, 8)
 _SQUAT_REP_S = (1.5, 3.5)  # one squat and its hold at the bottom (motion._squat)
 _HIGH_REACH = (1.6, 2.0)  # m above the floor
 _BODY_EXTENT = (-1.05, 0.8)  # m along a lying body from its pelvis: feet to the top of the head
+_EXERCISE_S = (6.0, 60.0)  # a run of exercise moves, log-uniform
+_JOG_RADIUS_MIN = 0.5  # m; where no circle this small fits, the person jogs on the spot
 _SIT_ASIDE = 0.55  # m from a floor-lying pelvis to where the person stands before sitting down
 
 
@@ -66,6 +73,14 @@ def pause_spec(room: Room, nav: Navigator, kind: str, style: Behaviour,
             contact = np.r_[spot + facing * rng.uniform(0.3, 0.45), rng.uniform(*_HIGH_REACH)]
             if _clear(room, contact[None, :2]):
                 return _spec(GRAB, spot, yaw, contact, rng.uniform(*_PICK_S))
+        elif kind == 'exercise':
+            radius, turn = jog_circle(rng)
+            while radius >= _JOG_RADIUS_MIN and not _clear(
+                    room, circle_points(spot, yaw, radius, turn)):
+                radius *= 0.75  # a tighter circle where the room is full
+            radius = radius if radius >= _JOG_RADIUS_MIN else 0.0
+            return replace(_spec(EXERCISE, spot, yaw, np.r_[spot, 1.0],
+                                 log_uniform(rng, *_EXERCISE_S)), jog=(radius, turn))
         else:
             raise ValueError(f'unknown pause kind {kind!r}')
     return None

@@ -47,7 +47,8 @@ class InteractionSpec:
       `contact` (a handle, a switch, a point on the top surface); low contacts make it bend or crouch;
     - sit and type: the pelvis goes onto `seat` (x, y, seat top z), and for type the wrists go to
       `contact` on the desk top;
-    - lie: the pelvis goes onto `seat` on the lying surface and the head toward `head_xy`.
+    - lie: the pelvis goes onto `seat` on the lying surface and the head toward `head_xy`;
+    - exercise (a pause, p2r_ros.synth.exercise): moves on the spot, any jogging round `jog`.
     """
 
     item_index: int  # into Room.items
@@ -59,6 +60,7 @@ class InteractionSpec:
     seat: np.ndarray | None = None  # (3,) for sit, type, lie
     head_xy: np.ndarray | None = None  # (2,) for lie
     duration_s: float = 4.0  # time spent in the interaction itself, transitions included
+    jog: tuple[float, float] = (0.0, 1.0)  # exercise: radius (0: on the spot) and turn of a jog
 
 
 @dataclass

@@ -7,9 +7,17 @@ import pytest
 
 from p2r_ros.core.actions import ACTION_INDEX
 from p2r_ros.core.skeleton import JOINT_INDEX
-from p2r_ros.synth.behaviour import ACTIVE_HOUSEHOLD, HOUSEHOLD, LATEST, VIRTUALHOME, behaviour
+from p2r_ros.synth.behaviour import (
+    ACTIVE_HOUSEHOLD,
+    EXERCISING_HOUSEHOLD,
+    HOUSEHOLD,
+    LATEST,
+    VIRTUALHOME,
+    behaviour,
+)
 from p2r_ros.synth.dataset import default_options, generate_dataset, stop_counts
-from p2r_ros.synth.furniture import STOOL_DEPTH, seat_top
+from p2r_ros.synth.exercise import circle_points
+from p2r_ros.synth.furniture import STOOL_DEPTH, seat_top, standable
 from p2r_ros.synth.navigation import Navigator
 from p2r_ros.synth.pauses import pause_spec
 from p2r_ros.synth.rooms import generate_room
@@ -28,18 +36,18 @@ def household(tmp_path_factory):
 
 
 def test_the_latest_profile_is_the_default_and_unknown_ones_are_refused():
-    assert LATEST == 3 and default_options(1).behaviour == 3
+    assert LATEST == 4 and default_options(1).behaviour == 4
     assert behaviour(1) is VIRTUALHOME and behaviour(2) is HOUSEHOLD
-    assert behaviour(3) is ACTIVE_HOUSEHOLD
-    with pytest.raises(ValueError, match='unknown behaviour version 4; known: 1, 2, 3'):
-        default_options(1, behaviour_version=4)
+    assert behaviour(3) is ACTIVE_HOUSEHOLD and behaviour(4) is EXERCISING_HOUSEHOLD
+    with pytest.raises(ValueError, match='unknown behaviour version 5; known: 1, 2, 3, 4'):
+        default_options(1, behaviour_version=5)
 
 
 def test_a_third_of_the_stops_use_nothing(household):
     manifest, samples = household
     stops = sum((stop_counts(s) for s in samples), Counter())
     assert manifest['stop_histogram'] == dict(stops)
-    assert manifest['behaviour'] == 3
+    assert manifest['behaviour'] == 4
     assert stops['pause'] >= (stops['interaction'] + stops['object'] + stops['pause']) / 3
 
 
@@ -78,6 +86,24 @@ def test_high_reaches_grab_nothing_above_the_head(household):
     high = [((s.joints[:, wrists, 2].max(axis=1) > 1.7) & (s.active_item < 0)
              & (s.action == ACTION_INDEX['grab'])).any() for s in samples]
     assert sum(high) >= 2
+
+
+def test_exercise_lifts_a_foot_and_moves_the_arms_with_nothing_used(household):
+    """Kicks, knee lifts and jogging raise an ankle well off the floor while the pelvis stays at
+    standing height, and nothing is used while the person exercises."""
+    _, samples = household
+    ankles = [JOINT_INDEX['left_ankle'], JOINT_INDEX['right_ankle']]
+    exercising = [s.action == ACTION_INDEX['exercise'] for s in samples]
+    assert sum(e.any() for e in exercising) >= 3
+    lifted = []
+    for sample, during in zip(samples, exercising, strict=True):
+        assert (sample.active_item[during] == -1).all()
+        if during.any():
+            joints = sample.joints[during]
+            high = joints[:, ankles, 2].max(axis=1).argmax()
+            lifted.append((joints[high, ankles, 2].max(), joints[high, PELVIS, 2]))
+    ankle, pelvis = np.array(lifted).T
+    assert ankle.max() > 0.35 and (pelvis[ankle > 0.35] > 0.7).all()
 
 
 def test_pauses_on_the_floor_bring_the_pelvis_low_with_nothing_used(household):
@@ -135,6 +161,25 @@ def test_a_floor_lie_clears_every_footprint():
             c, s = np.cos(box[6]), np.sin(box[6])
             x, y = (local @ np.array([[c, -s], [s, c]])).T
             assert not ((np.abs(x) < box[3] / 2) & (np.abs(y) < box[4] / 2)).any()
+
+
+def test_an_exercise_pause_jogs_only_round_a_circle_clear_of_furniture():
+    rng = np.random.default_rng(6)
+    circles = 0
+    for kind in ROOM_KINDS:
+        room = generate_room(kind, np.random.default_rng(4), kind, style=HOUSEHOLD)
+        nav = Navigator(room)
+        for _ in range(12):
+            spec = pause_spec(room, nav, 'exercise', EXERCISING_HOUSEHOLD, rng)
+            assert spec is not None and spec.kind == 'exercise' and spec.item_index == -1
+            assert not spec.is_target and 6.0 <= spec.duration_s <= 60.0
+            radius, turn = spec.jog
+            if radius > 0:
+                circles += 1
+                path = circle_points(spec.stand_xy, spec.facing_yaw, radius, turn, 200)
+                assert standable(room, path).all()
+                assert np.linalg.norm(path - spec.stand_xy, axis=1).min() < 0.05
+    assert circles >= 5  # a circle needs 1-2.6 m across of free floor; else on the spot
 
 
 def test_profile_1_draws_no_pause_and_no_profile_2_furniture():
