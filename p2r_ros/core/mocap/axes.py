@@ -38,9 +38,12 @@ _LOW_PERCENTILE = 5.0
 FOOT_JOINT_HEIGHT_M = 0.03
 # 'auto' keeps the file's own zero as the floor when the feet come this close to it (metres).
 _FILE_FLOOR_BAND_M = (-0.05, 0.12)
-# A direction detected from the body must be this clear to be trusted: the mean over frames of
-# the unit up vector along the up axis, and the mean cosine between the toes' direction and the
-# forward a handedness implies (lying, squatting and turning frames lower it).
+# A direction detected from the body must be this clear to be trusted. Up: the spread over
+# frames of the lowest joint's height is at most this share of the next axis's (0.01-0.1 m
+# against 0.1-5 m on the bundled clips, lying ones included), or else the trunk's mean unit
+# vector has this component along it. Handedness: the toes' mean cosine with the forward it
+# implies, weighted by how flat they are.
+_FLOOR_CLEAR = 0.5
 _CLEAR_UP = 0.5
 _CLEAR_FORWARD = 0.3
 
@@ -112,16 +115,8 @@ def file_axes(canonical: np.ndarray, up_axis: str, handedness: str, source: str
         raise MocapError(f'unknown up axis {up_axis!r}; known: auto, {", ".join(UP_AXES)}')
     if handedness not in ('auto', *HANDEDNESS):
         raise MocapError(f'unknown handedness {handedness!r}; known: auto, {", ".join(HANDEDNESS)}')
-    up_vectors = _unit(canonical[:, _J['neck']] - canonical[:, _J['pelvis']]) + _unit(
-        canonical[:, _J['pelvis']] - (canonical[:, _J['left_ankle']] + canonical[:, _J['right_ankle']]) / 2)
-    up_mean = _mean(_unit(up_vectors))
     if up_axis == 'auto':
-        axis = int(np.argmax(np.abs(up_mean))) if np.isfinite(up_mean).all() else -1
-        if axis not in (1, 2) or up_mean[axis] < _CLEAR_UP:
-            seen = 'none' if axis < 0 else f'{"-" if up_mean[axis] < 0 else "+"}{"xyz"[axis]}'
-            raise MocapError(f'{source}: the body\'s up is not clearly +y or +z (mostly {seen}): '
-                             f'pass --up-axis')
-        up_axis = 'xyz'[axis]
+        up_axis = _up_axis(canonical, source)
     if handedness == 'auto':
         up = np.zeros(3)
         up['xyz'.index(up_axis)] = 1.0
@@ -129,14 +124,46 @@ def file_axes(canonical: np.ndarray, up_axis: str, handedness: str, source: str
                 + canonical[:, _J['left_shoulder']] - canonical[:, _J['right_shoulder']])
         toes = (canonical[:, _J['left_foot']] - canonical[:, _J['left_ankle']]
                 + canonical[:, _J['right_foot']] - canonical[:, _J['right_ankle']])
-        # Forward by the right-hand rule is left x up; the toes say where forward really is.
-        agree = np.einsum('ti,ti->t', _unit(np.cross(left, up)), _unit(toes - (toes @ up)[:, None] * up))
-        vote = float(_mean(agree[:, None])[0])
+        # Forward by the right-hand rule is left x up; the toes say where forward really is. Each
+        # frame counts by how flat its toes are (pointing up while lying, they say nothing).
+        flat = toes - (toes @ up)[:, None] * up
+        agree = np.einsum('ti,ti->t', _unit(np.cross(left, up)), flat)
+        weight = np.linalg.norm(flat, axis=-1)
+        good = np.isfinite(agree) & np.isfinite(weight)
+        vote = agree[good].sum() / weight[good].sum() if weight[good].sum() > 0 else np.nan
         if not abs(vote) >= _CLEAR_FORWARD:
             raise MocapError(f'{source}: the toes do not clearly point forward of the ankles, so '
                              f'the handedness cannot be told: pass --handedness')
         handedness = 'right' if vote > 0 else 'left'
     return up_axis, handedness
+
+
+def _up_axis(canonical: np.ndarray, source: str) -> str:
+    """'y' or 'z': the axis along which the body's lowest joint stays put (the floor holds it,
+    standing, walking or lying), its sign from the trunk; or, where the person hardly moves and
+    every axis looks like that, the axis the trunk points along.
+    """
+    lows = np.stack([np.where(np.isfinite(canonical[..., a]), sign * canonical[..., a], np.inf)
+                     .min(axis=1) for a in range(3) for sign in (1.0, -1.0)], axis=1)
+    lows = lows[np.isfinite(lows).all(axis=1)]
+    trunk = _mean(_unit(canonical[:, _J['neck']] - canonical[:, _J['pelvis']]))
+    if not len(lows) or not np.isfinite(trunk).all():
+        raise MocapError(f'{source}: no frame shows the pelvis and neck, so the up axis cannot be '
+                         f'told: pass --up-axis')
+    spread = np.percentile(lows, 95, axis=0) - np.percentile(lows, 5, axis=0)
+    per_axis = spread.reshape(3, 2).min(axis=1)
+    order = np.argsort(per_axis)
+    if per_axis[order[0]] < _FLOOR_CLEAR * per_axis[order[1]] and abs(trunk[order[0]]) > 0:
+        axis = int(order[0])
+    else:
+        axis = int(np.argmax(np.abs(trunk)))
+        if abs(trunk[axis]) < _CLEAR_UP:
+            raise MocapError(f'{source}: the body\'s up is not clear (the trunk points along no '
+                             f'axis most of the time, and the floor is not seen): pass --up-axis')
+    if axis == 0 or trunk[axis] < 0:
+        raise MocapError(f'{source}: the body\'s up is {"-" if trunk[axis] < 0 else "+"}'
+                         f'{"xyz"[axis]}, not +y or +z: pass --up-axis')
+    return 'xyz'[axis]
 
 
 def _mean(rows: np.ndarray) -> np.ndarray:

@@ -11,10 +11,16 @@ and each frame is dropped once read, so memory follows the positions, not the XM
 from dataclasses import dataclass
 from pathlib import Path
 from xml.etree import ElementTree
+from xml.parsers import expat
 
 import numpy as np
 
 from p2r_ros.core.mocap.errors import MocapError
+
+# The expat errors of a file that stops before its end.
+_ENDED_EARLY = {expat.errors.codes[m] for m in (expat.errors.XML_ERROR_NO_ELEMENTS,
+                                                 expat.errors.XML_ERROR_UNCLOSED_TOKEN,
+                                                 expat.errors.XML_ERROR_PARTIAL_CHAR)}
 
 
 @dataclass(frozen=True)
@@ -70,8 +76,9 @@ def read_mvnx(path: str | Path) -> MvnxClip:
                 frame_type = None
                 element.clear()  # the frame is read: keep memory to the positions
     except ElementTree.ParseError as error:
-        raise MocapError(f'{path}: not valid XML ({" ".join(str(error).split())}): truncated?'
-                         ) from None
+        ended = error.code in _ENDED_EARLY
+        raise MocapError(f'{path}: not valid XML ({" ".join(str(error).split())})'
+                         + (': truncated?' if ended else '')) from None
     if not labels:
         raise MocapError(f'{path}: no <segment> labels: not an MVNX file?')
     if rate is None:

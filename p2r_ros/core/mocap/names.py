@@ -233,9 +233,12 @@ def load_joint_map(path: str | Path) -> dict[str, str | dict[str, float]]:
 
 def _resolve_map(joint_map: Mapping[str, object], names: tuple[str, ...], source: str
                  ) -> dict[str, JointRule]:
-    """The joint map's rules over the file's `names` (exact, else ignoring case and separators)."""
+    """The joint map's rules over the file's `names`: exact, else ignoring case, separators and
+    a namespace ('LeftLeg' is 'mixamorig:LeftLeg').
+    """
     canonical = {_spelling_key(j): j for j in JOINT_NAMES}
-    spelled = {_spelling_key(n): n for n in names}
+    spelled = {_spelling_key(_NAMESPACE.sub('', n)): n for n in names}
+    spelled.update({_spelling_key(n): n for n in names})
     rules = {}
     for key, value in joint_map.items():
         joint = canonical.get(_spelling_key(str(key)))
