@@ -154,7 +154,7 @@ def _pose_file(args: argparse.Namespace, source: Path, values: dict) -> 'Traject
     """The pose file's trajectory, if it spans the least window the node infers on."""
     from p2r_ros.inference.inputs import load_trajectory
 
-    traj = load_trajectory(source, layout=args.layout, convention=args.convention, fps=args.fps)
+    traj = load_trajectory(source, **_pose_file_options(args))
     if traj.duration_s < values['min_window_s']:
         raise ValueError(f'{source} spans {traj.duration_s:.1f} s, less than the '
                          f'{values["min_window_s"]:g} s p2r_node needs for a layout (min_window_s; a '
@@ -225,7 +225,7 @@ def _to_bag(args: argparse.Namespace) -> None:
 
         if args.index is not None:
             raise ValueError('--index picks a sequence of a dataset directory; a pose file has one')
-        traj = load_trajectory(source, layout=args.layout, convention=args.convention, fps=args.fps)
+        traj = load_trajectory(source, **_pose_file_options(args))
     stats = write_recording(args.out, traj, args.rate, storage=args.storage, ground_truth=ground_truth,
                             force=args.force)
     print(f'{stats["messages"]} messages over {stats["duration_s"]:.1f} s written to {args.out}'
@@ -283,12 +283,41 @@ def _params(args: argparse.Namespace) -> None:
     print(f'p2r_node parameters at their defaults written to {args.out}')
 
 
+def _pose_file_options(args: argparse.Namespace) -> dict:
+    """The keyword arguments of inputs.load_trajectory the pose-file flags give."""
+    return dict(layout=args.layout, convention=args.convention, fps=args.fps,
+                joint_map=args.joint_map, units=args.units, up_axis=args.up_axis,
+                handedness=args.handedness, notes=print)
+
+
+def _units(text: str) -> str | float:
+    """--units: a unit name (checked by the reader, which lists them) or metres per file unit."""
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
 def _add_pose_file_arguments(parser: argparse.ArgumentParser) -> None:
-    """How a .npy / .npz pose file is read (inputs.load_trajectory)."""
+    """How a pose file is read (inputs.load_trajectory): arrays, and BVH / MVNX mocap files."""
     parser.add_argument('--layout', default='smpl22', help='skeleton layout of a pose file (default smpl22)')
     parser.add_argument('--convention', default='ros', choices=('ros', 'unity'),
                         help='axes of a pose file: ros (z up, default) or unity (y up, left-handed)')
-    parser.add_argument('--fps', type=float, help='frame rate of a .npy input')
+    parser.add_argument('--fps', type=float, help='frame rate of a .npy input; for a .bvh / .mvnx, '
+                                                  "overrides the file's")
+    mocap = parser.add_argument_group('.bvh / .mvnx motion-capture files (auto: a BVH\'s detected '
+                                      "from the body, an MVNX's from its format)")
+    mocap.add_argument('--joint-map', metavar='FILE',
+                       help='YAML naming the file\'s joint (or a blend) for SMPL-22 joints its '
+                            'names do not give, e.g. "left_foot: LeftFoot_end"')
+    mocap.add_argument('--units', type=_units, default='auto', metavar='UNITS',
+                       help='auto (default), m, cm, mm, inch, cmu (the CMU ASF unit, 1/0.45 inch) '
+                            'or metres per file unit')
+    mocap.add_argument('--up-axis', default='auto', choices=('auto', 'y', 'z'),
+                       help="the file's up axis (default auto)")
+    mocap.add_argument('--handedness', default='auto', choices=('auto', 'right', 'left'),
+                       help="the file's axes: right-handed (most tools) or left-handed (Unity, "
+                            'Unreal); default auto')
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -395,12 +424,15 @@ def build_parser() -> argparse.ArgumentParser:
         'predict', help='infer the furniture layout of a pose recording',
         description='Predict the maximum-likelihood layout and sampled layouts of a recording:'
                     ' .npy (T, J, 3) with --fps, or .npz with joints, fps or timestamps_ns and'
-                    ' optional joint_names, or a bag. A bag, and a pose file longer than the'
-                    ' window (120 s), run through p2r_node\'s window and timer logic on recording'
-                    ' time; a pose file of one window at most is that window, and one shorter than'
-                    ' min_window_s (10 s) is refused, as the node infers on none. Output'
+                    ' optional joint_names, a .bvh or Xsens .mvnx motion-capture file (joints'
+                    ' mapped onto SMPL-22 by name; units, up axis and floor detected), or a bag.'
+                    ' A bag, and a pose file longer than the window (120 s), run through'
+                    ' p2r_node\'s window and timer logic on recording time; a pose file of one'
+                    ' window at most is that window, and one shorter than min_window_s (10 s) is'
+                    ' refused, as the node infers on none. Output'
                     ' coordinates are REP 103.')
-    pr.add_argument('input', help='.npy or .npz recording, or a rosbag2 bag (directory, .mcap, .db3)')
+    pr.add_argument('input', help='.npy, .npz, .bvh or .mvnx recording, or a rosbag2 bag (directory, '
+                                  '.mcap, .db3)')
     pr.add_argument('--out', help='output JSON (for a bag or a long file: the layout of its last '
                                   'window)')
     pr.add_argument('--topic', default='/skeleton/poses',
@@ -430,7 +462,8 @@ def build_parser() -> argparse.ArgumentParser:
         description='Write a pose sequence as one geometry_msgs/PoseArray per frame on /skeleton/poses,'
                     ' resampled to --rate; a dataset sequence (with --index) also gets its ground-truth'
                     ' boxes as a MarkerArray on /p2r/ground_truth every 2 s.')
-    bag.add_argument('input', help='dataset directory (with --index), or a .npy / .npz recording')
+    bag.add_argument('input', help='dataset directory (with --index), or a .npy / .npz / .bvh / .mvnx '
+                                   'recording')
     bag.add_argument('--out', required=True,
                      help='output bag: a directory, or a single .mcap file (--storage mcap)')
     bag.add_argument('--index', type=int, help='sequence index within a dataset directory')

@@ -1,6 +1,7 @@
-"""Reading pose recordings from files into Trajectories (`p2r predict INPUT`)."""
+"""Reading pose recordings from files into Trajectories (`p2r predict INPUT`, `p2r to-bag`)."""
 
 import zipfile
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -8,17 +9,39 @@ import numpy as np
 from p2r_ros.core.trajectory import Trajectory
 from p2r_ros.inference.errors import InputError
 
+MOCAP_SUFFIXES = ('.bvh', '.mvnx')
+
 
 def load_trajectory(path: str | Path, layout: str = 'smpl22', convention: str = 'ros',
-                    fps: float | None = None) -> Trajectory:
-    """A .npy (T, J, 3) (needs fps) or .npz (joints; fps or timestamps_ns; optional joint_names).
+                    fps: float | None = None, joint_map: str | Path | None = None,
+                    units: str | float = 'auto', up_axis: str = 'auto',
+                    handedness: str = 'auto', notes: Callable[[str], None] | None = None,
+                    ) -> Trajectory:
+    """A .npy (T, J, 3) (needs fps), a .npz (joints; fps or timestamps_ns; optional joint_names),
+    or a motion-capture file: .bvh or .mvnx (Trajectory.from_bvh / from_mvnx).
 
-    An InputError says why a file cannot be read; joints that are not a trajectory raise the
-    ValueError of Trajectory.from_array.
+    `layout` and `convention` describe arrays; `joint_map`, `units`, `up_axis` and `handedness`
+    describe mocap files ('auto': a BVH's are detected from the body, an MVNX's are its format's),
+    and each is refused for the other kind rather than ignored. `fps` gives a .npy its rate and
+    overrides a mocap file's. `notes` receives a line saying what was detected in a mocap file.
+    An InputError says why a file cannot be read, a MocapError why a mocap file cannot; joints
+    that are not a trajectory raise the ValueError of Trajectory.from_array.
     """
     path = Path(path)
     if not path.is_file():
         raise InputError(f'input {path} not found')
+    suffix = path.suffix.lower()
+    mocap = {'joint_map': joint_map, 'units': units, 'up_axis': up_axis, 'handedness': handedness}
+    if suffix in MOCAP_SUFFIXES:
+        if layout != 'smpl22' or convention != 'ros':
+            raise InputError(f'{path.name}: --layout and --convention describe .npy / .npz arrays; '
+                             f'a {suffix} file names its joints (add a --joint-map for the rest)')
+        return _load_mocap(path, suffix, fps, mocap, notes)
+    given = [name for name, value in mocap.items()
+             if value not in (None, 'auto')]
+    if given:
+        raise InputError(f'{path.name}: {", ".join(given)} describe .bvh / .mvnx files, not arrays '
+                         f'(use --layout and --convention)')
     if path.suffix == '.npy':
         if fps is None:
             raise InputError('a .npy input has no frame rate: pass --fps')
@@ -43,7 +66,20 @@ def load_trajectory(path: str | Path, layout: str = 'smpl22', convention: str = 
         return Trajectory.from_array(arrays['joints'], fps=None if stamps is not None else rate,
                                      timestamps_ns=stamps, layout=layout, convention=convention,
                                      joint_names=names)
-    raise InputError(f'unsupported input {path.name}: expected .npy or .npz')
+    raise InputError(f'unsupported input {path.name}: expected .npy, .npz, .bvh or .mvnx')
+
+
+def _load_mocap(path: Path, suffix: str, fps: float | None, mocap: dict,
+                notes: Callable[[str], None] | None) -> Trajectory:
+    """A BVH or MVNX file through core/mocap; 'auto' leaves an MVNX's own units and axes."""
+    from p2r_ros.core.mocap.recording import load_bvh, load_mvnx
+
+    given = {k: v for k, v in mocap.items() if v not in (None, 'auto')}
+    load = load_bvh if suffix == '.bvh' else load_mvnx
+    recording = load(path, fps=fps, **given)
+    if notes is not None:
+        notes(recording.summary())
+    return Trajectory.from_array(recording.joints, timestamps_ns=recording.timestamps_ns)
 
 
 def _fps(path: Path, value: np.ndarray) -> float:
