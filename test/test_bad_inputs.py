@@ -23,6 +23,7 @@ import pytest
 import rclpy
 import torch
 from geometry_msgs.msg import PoseArray
+from mocap_files import write_bvh, write_mvnx
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -78,9 +79,26 @@ def library(tmp_path_factory):
                 message.header.frame_id = ''
             raw = b'\x00\x01\x00\x00garbage' if i == 20 else _serialise(message)
             writer.write_raw(RECORDED_POSES_TOPIC, POSE_TYPE, raw, stamp)
+    _mocap_files(root, joints[:600])
     (root / 'rate0.yaml').write_text('p2r_node:\n  ros__parameters:\n    inference_rate_hz: 0.0\n')
     _damaged_checkpoints(root / 'ckpt')
     return root
+
+
+def _mocap_files(root: Path, joints: np.ndarray) -> None:
+    """A good 20 s BVH and MVNX of the clip, and BVH / MVNX files broken in one way each."""
+    lines = write_bvh(root / 'rec.bvh', joints, scheme='mixamo').read_text().split('\n')
+    motion = lines.index('MOTION')
+    (root / 'truncated.bvh').write_text('\n'.join(lines[:motion + 3 + 400]))
+    (root / 'channels.bvh').write_text('\n'.join(lines[:motion + 10] + [lines[motion + 10] + ' 1.5']
+                                                 + lines[motion + 11:]))
+    nan = lines[motion + 20].split()
+    nan[7] = 'nan'
+    (root / 'nan.bvh').write_text('\n'.join(lines[:motion + 20] + [' '.join(nan)] + lines[motion + 21:]))
+    (root / 'unknown.bvh').write_text('\n'.join(lines).replace('Hips', 'Base'))
+    (root / 'map.yaml').write_text('left_foot: LeftPaw\n')
+    text = write_mvnx(root / 'rec.mvnx', joints).read_text()
+    (root / 'truncated.mvnx').write_text(text[:len(text) // 2])
 
 
 def _serialise(message: PoseArray) -> bytes:
@@ -164,6 +182,26 @@ COMMAND_ROWS = [
      '--floor applies to a pose file of one window'),
     ('a rate of 0 in a params file', ['rec.mcap', 'rate0.yaml'], 'predict {d}/rec.mcap --out '
      '{d}/o.json --params-file {d}/rate0.yaml', 'inference_rate_hz must be within [0.01, 100]'),
+    ('bvh: truncated MOTION block', ['truncated.bvh'], 'predict {d}/truncated.bvh --out {d}/o.json',
+     'MOTION says 600 frames, the file holds 400: truncated?'),
+    ('bvh: wrong channel count', ['channels.bvh'], 'predict {d}/channels.bvh --out {d}/o.json',
+     'frame 7 has 82 values, the hierarchy has 81 channels'),
+    ('bvh: a NaN', ['nan.bvh'], 'predict {d}/nan.bvh --out {d}/o.json',
+     'frame 17: mixamorig:Spine Xrotation is nan, not a number'),
+    ('bvh: an unknown skeleton', ['unknown.bvh'], 'predict {d}/unknown.bvh --out {d}/o.json',
+     'no joint for SMPL-22 pelvis, spine1, spine2, spine3 among its joints (mixamorig:Base,'),
+    ('bvh: a joint map naming an unknown joint', ['rec.bvh', 'map.yaml'], 'predict {d}/rec.bvh --out '
+     '{d}/o.json --joint-map {d}/map.yaml', "left_foot: {d}/rec.bvh has no joint 'LeftPaw'"),
+    ('bvh: to-bag of a truncated file', ['truncated.bvh'], 'to-bag {d}/truncated.bvh --out {d}/o.mcap',
+     'MOTION says 600 frames, the file holds 400: truncated?'),
+    ('bvh: --layout', ['rec.bvh'], 'predict {d}/rec.bvh --out {d}/o.json --layout unity53',
+     '--layout and --convention describe .npy / .npz arrays'),
+    ('bvh: unknown units', ['rec.bvh'], 'predict {d}/rec.bvh --out {d}/o.json --units furlong',
+     "unknown units 'furlong'"),
+    ('npz: --units', ['clip.npz'], 'predict {d}/clip.npz --out {d}/o.json --units cm',
+     'units describe .bvh / .mvnx files, not arrays'),
+    ('mvnx: truncated', ['truncated.mvnx'], 'predict {d}/truncated.mvnx --out {d}/o.json',
+     'not valid XML'),
     ('to-bag over its input', ['clip.npz'], 'to-bag {d}/clip.npz --out {d}/clip.npz --force',
      'would overwrite the input'),
     ('evaluate over its checkpoint', [], 'evaluate --checkpoint {ck}/truncated --data {d} '
@@ -194,7 +232,7 @@ def test_a_bad_command_gets_one_line_and_changes_nothing(library, tmp_path, caps
     code = main(argv.format(d=tmp_path, ck=library / 'ckpt').split())
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and err[0].startswith('p2r: error: '), err
-    assert reason in err[0], err
+    assert reason.format(d=tmp_path) in err[0], err
     assert _snapshot(tmp_path) == before and _snapshot(library / 'ckpt') == checkpoints
 
 
