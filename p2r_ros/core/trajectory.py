@@ -6,16 +6,27 @@ metres, a mask of the joints actually observed, and one capture time per frame i
 nanoseconds: conversion from the source's layout and convention happens once, here.
 """
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from p2r_ros.core.skeleton import JointLayout, get_layout, layout_from_names, to_canonical, to_ros_frame
 
+if TYPE_CHECKING:
+    from p2r_ros.core.mocap.recording import MocapRecording
+
 # Beyond this a coordinate is not metres in a room: millimetres, or garbage.
 MAX_ABS_COORDINATE_M = 1000.0
+
+
+def _check_coordinates(present: np.ndarray) -> None:
+    """Refuse present joint coordinates beyond MAX_ABS_COORDINATE_M."""
+    if present.size and np.abs(present).max() > MAX_ABS_COORDINATE_M:
+        raise ValueError(f'joint coordinates beyond {MAX_ABS_COORDINATE_M:g} m: are they in '
+                         f'millimetres? (largest {np.abs(present).max():.3g})')
 
 
 @dataclass(frozen=True)
@@ -61,10 +72,7 @@ class Trajectory:
             stamps = stamps.astype(np.int64)
             if (np.diff(stamps) <= 0).any():
                 raise ValueError('timestamps_ns must be strictly increasing')
-        present = canonical[mask]
-        if present.size and np.abs(present).max() > MAX_ABS_COORDINATE_M:
-            raise ValueError(f'joint coordinates beyond {MAX_ABS_COORDINATE_M:g} m: are they in '
-                             f'millimetres? (largest {np.abs(present).max():.3g})')
+        _check_coordinates(canonical[mask])
         return cls(joints=canonical, mask=mask, timestamps_ns=stamps, frame_id=frame_id)
 
     @classmethod
@@ -78,6 +86,7 @@ class Trajectory:
         floor: str = 'auto',
         fps: float | None = None,
         frame_id: str = 'world',
+        notes: Callable[[str], None] | None = None,
     ) -> 'Trajectory':
         """A BVH file's joints by forward kinematics of its own hierarchy, mapped onto SMPL-22 by
         joint names, in REP 103 metres with the floor at z = 0 (core/mocap/).
@@ -87,14 +96,14 @@ class Trajectory:
         `up_axis` ('auto', 'y', 'z') and `handedness` ('auto', 'right', 'left') are detected from
         the body unless given. `floor`: 'auto' keeps the file's zero where the feet touch it,
         else puts the floor under the feet; 'file' or 'feet' force one. `fps` overrides the
-        file's Frame Time. A malformed file raises a MocapError (a ValueError) of one line.
+        file's Frame Time. `notes` gets a line saying what was read and detected. A malformed
+        file raises a MocapError (a ValueError) of one line.
         """
         from p2r_ros.core.mocap.recording import load_bvh
 
-        recording = load_bvh(path, joint_map=joint_map, units=units, up_axis=up_axis,
-                             handedness=handedness, floor=floor, fps=fps)
-        return cls.from_array(recording.joints, timestamps_ns=recording.timestamps_ns,
-                              frame_id=frame_id)
+        return cls._from_recording(load_bvh(path, joint_map=joint_map, units=units, up_axis=up_axis,
+                                            handedness=handedness, floor=floor, fps=fps),
+                                   frame_id, notes)
 
     @classmethod
     def from_mvnx(
@@ -107,6 +116,7 @@ class Trajectory:
         floor: str = 'auto',
         fps: float | None = None,
         frame_id: str = 'world',
+        notes: Callable[[str], None] | None = None,
     ) -> 'Trajectory':
         """An Xsens MVNX file's segment positions (the xsens23 layout) in REP 103 metres.
 
@@ -116,10 +126,20 @@ class Trajectory:
         """
         from p2r_ros.core.mocap.recording import load_mvnx
 
-        recording = load_mvnx(path, joint_map=joint_map, units=units, up_axis=up_axis,
-                              handedness=handedness, floor=floor, fps=fps)
-        return cls.from_array(recording.joints, timestamps_ns=recording.timestamps_ns,
-                              frame_id=frame_id)
+        return cls._from_recording(load_mvnx(path, joint_map=joint_map, units=units,
+                                             up_axis=up_axis, handedness=handedness, floor=floor,
+                                             fps=fps), frame_id, notes)
+
+    @classmethod
+    def _from_recording(cls, recording: 'MocapRecording', frame_id: str,
+                        notes: Callable[[str], None] | None) -> 'Trajectory':
+        """A mocap recording's joints, already SMPL-22 in REP 103 (no second layout pass)."""
+        mask = np.isfinite(recording.joints).all(axis=-1)
+        _check_coordinates(recording.joints[mask])
+        if notes is not None:
+            notes(recording.summary())
+        return cls(joints=recording.joints, mask=mask, timestamps_ns=recording.timestamps_ns,
+                   frame_id=frame_id)
 
     def __len__(self) -> int:
         return len(self.joints)

@@ -72,14 +72,9 @@ def load_trajectory(path: str | Path, layout: str = 'smpl22', convention: str = 
 def _load_mocap(path: Path, suffix: str, fps: float | None, mocap: dict,
                 notes: Callable[[str], None] | None) -> Trajectory:
     """A BVH or MVNX file through core/mocap; 'auto' leaves an MVNX's own units and axes."""
-    from p2r_ros.core.mocap.recording import load_bvh, load_mvnx
-
     given = {k: v for k, v in mocap.items() if v not in (None, 'auto')}
-    load = load_bvh if suffix == '.bvh' else load_mvnx
-    recording = load(path, fps=fps, **given)
-    if notes is not None:
-        notes(recording.summary())
-    return Trajectory.from_array(recording.joints, timestamps_ns=recording.timestamps_ns)
+    load = Trajectory.from_bvh if suffix == '.bvh' else Trajectory.from_mvnx
+    return load(path, fps=fps, notes=notes, **given)
 
 
 def _fps(path: Path, value: np.ndarray) -> float:

@@ -13,7 +13,6 @@ offset and no channels; it is named after its joint with `_end` (`LeftFoot_end`)
 Everything here is in the file's own units and axes; recording.py converts.
 """
 
-import io
 import re
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -348,7 +347,7 @@ def _motion_values(path: Path, lines: list[str], start: int, count: int, width: 
     if width == 0:
         raise MocapError(f'{path}: the hierarchy has no channels, so the motion has no values')
     try:
-        values = np.loadtxt(io.StringIO('\n'.join(data)), dtype=np.float64, ndmin=2, comments=None)
+        values = np.loadtxt(data, dtype=np.float64, ndmin=2, comments=None)
     except ValueError:
         raise _diagnose(path, data, start, width) from None
     if values.shape[1] != width:

@@ -17,7 +17,7 @@ from p2r_ros.core.mocap import axes, names
 from p2r_ros.core.mocap.bvh import read_bvh
 from p2r_ros.core.mocap.errors import MocapError
 from p2r_ros.core.mocap.mvnx import read_mvnx
-from p2r_ros.core.skeleton import JointLayout, to_canonical
+from p2r_ros.core.skeleton import JointLayout
 
 JointMap = str | Path | Mapping[str, str | Mapping[str, float]] | None
 # Frames whose positions the spine chain is measured on (evenly spread over the file).
@@ -70,7 +70,7 @@ def load_bvh(path: str | Path, joint_map: JointMap = None, units: str | float = 
     sample = clip.positions(clip.names, rows)
     layout = names.skeleton_layout(clip.names, clip.parents, sample, _joint_map(joint_map),
                                    source=str(clip.path))
-    canonical, _ = to_canonical(clip.positions(layout.joint_names), layout)
+    canonical = _canonical(clip.positions(layout.joint_names), layout)
     rate = _check_fps(fps) if fps is not None else _rate(clip.frame_time_s)
     stamps = np.round(np.arange(len(canonical)) * (1e9 / rate)).astype(np.int64)
     return _finish(clip.path, canonical, stamps, rate, layout, units, up_axis, handedness, floor)
@@ -85,11 +85,19 @@ def load_mvnx(path: str | Path, joint_map: JointMap = None, units: str | float =
     """
     clip = read_mvnx(path)
     layout = names.segment_layout(clip.labels, _joint_map(joint_map), source=str(clip.path))
-    canonical, _ = to_canonical(clip.positions, layout)
+    canonical = _canonical(clip.positions, layout)
     rate = _check_fps(fps) if fps is not None else clip.frame_rate
     frames = clip.frame_indices - clip.frame_indices[0]
     stamps = np.round(frames * (1e9 / rate)).astype(np.int64)
     return _finish(clip.path, canonical, stamps, rate, layout, units, up_axis, handedness, floor)
+
+
+def _canonical(positions: np.ndarray, layout: JointLayout) -> np.ndarray:
+    """(T, 22, 3) float64 SMPL-22 joints of finite source positions (T, J, 3): the layout's
+    weight matrix applied as one product over all frames (skeleton.to_canonical's job, without
+    its per-frame missing-joint bookkeeping, which finite mocap positions do not need).
+    """
+    return np.tensordot(positions, layout.weight_matrix, axes=([1], [1])).transpose(0, 2, 1)
 
 
 def _check_fps(fps: float) -> float:
@@ -105,7 +113,7 @@ def _finish(path: Path, canonical: np.ndarray, stamps: np.ndarray, rate: float, 
     unit_name, scale = axes.metres_per_unit(canonical, units, source)
     up, hand = axes.file_axes(canonical, up_axis, handedness, source)
     frame = axes.Axes(unit_name, scale, up, hand, 0.0, 'file')
-    joints = np.einsum('ij,tkj->tki', frame.matrix * scale, canonical.astype(np.float64))
+    joints = canonical @ (frame.matrix * scale).T
     height, origin = axes.floor_height(joints, floor, source)
     joints[..., 2] -= height
     frame = axes.Axes(unit_name, scale, up, hand, height, origin)
