@@ -11,3 +11,9 @@ class RejectedFrameError(ValueError):
 
 class ParameterError(ValueError):
     """A p2r_node parameter value, or a parameter file, that cannot configure the pipeline."""
+
+
+class MapError(ValueError):
+    """A scene map file, or a window, that the scene map cannot take (unreadable, of another format
+    or class list, malformed, or in another frame).
+    """
