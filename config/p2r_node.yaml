@@ -73,3 +73,43 @@ p2r_node:
     marker_lifetime_s: 0.0
     # fixed; seconds between /diagnostics messages
     diagnostics_period_s: 1.0
+    # fixed; scene map JSON, loaded at start-up and saved atomically after every change (and by
+    # ~/save_map), so a restart loses nothing; empty = kept in memory only
+    map_file: ''
+    # oriented-box IoU at which a window's box is a known object of its class (the decoder's own NMS
+    # overlap: two boxes overlapping more are one object)
+    map_match_iou: 0.1
+    # or floor distance of the centres at which it is: small boxes (a lamp, a faucet) jitter off any IoU
+    # from window to window
+    map_match_distance_m: 0.5
+    # the pelvis this close to an object's footprint could have used it: the window covers the spot, so
+    # its boxes there (or their absence) are evidence
+    map_reach_m: 1.0
+    # away this long, the next approach is a new episode: overlapping windows see one stay a hundred
+    # times, and each episode moves the belief once
+    map_revisit_s: 10.0
+    # an episode this short that gave no box is walking past, no miss: the model only sees furniture that
+    # is used
+    map_dwell_s: 5.0
+    # the footprint is shrunk by this before an upright pelvis inside it refutes the object (the box error
+    # of a good box)
+    map_pass_margin_m: 0.15
+    # pelvis height over the feet, as a share of the person's standing height, that counts as walking
+    # through, not sitting on
+    map_upright_share: 0.85
+    # belief update of an episode with a matching box, as a probability (log-odds added)
+    map_hit: 0.7
+    # belief update of an episode within reach with no box: weaker than a hit, since the model misses real
+    # objects too
+    map_miss: 0.4
+    # belief update of an upright crossing of the footprint: strong, nobody walks through furniture; one
+    # crossing refutes an object seen once
+    map_pass_through: 0.05
+    # a new object's belief before its first episode counts: as likely as not
+    map_initial: 0.5
+    # an object whose belief falls below this is refuted: removed and its markers deleted
+    map_delete_below: 0.12
+    # objects at this belief or more are shown on p2r/scene (one hit from the initial 0.5 gives 0.7)
+    map_publish_above: 0.6
+    # beliefs stop here, so an object used for hours still falls after a few contrary episodes
+    map_max_belief: 0.97

@@ -106,7 +106,8 @@ def _predict(args: argparse.Namespace) -> None:
     window. The outputs are checked against the input and each other before any work.
     """
     from p2r_ros.inference.predictor import Predictor
-    from p2r_ros.streaming.params import defaults, load_params_file
+    from p2r_ros.streaming.params import defaults, load_params_file, make_map_settings
+    from p2r_ros.streaming.scene_map import SceneMap
 
     source = Path(args.input)
     check_outputs([source], {'--out': args.out, '--render': args.render, '--out-bag': args.out_bag},
@@ -131,16 +132,18 @@ def _predict(args: argparse.Namespace) -> None:
         prediction = predictor.predict_with_samples(traj, n=values['num_samples'],
                                                     seed=values['sample_seed'], floor=args.floor)
         window, title = traj, f'{source.name}: '
+        scene = SceneMap(make_map_settings(values))
+        scene.update(prediction, traj)
     else:
         result = _run_pipeline(args, source, traj, predictor, values)
-        prediction, window = result.last, result.last_window
+        prediction, window, scene = result.last, result.last_window, result.map
         title = f'{source.name}: the last {window.duration_s:.0f} s, '
         if bag:
             from p2r_ros.bags.recording import read_ground_truth
 
             truth = read_ground_truth(source)
     if args.out:
-        prediction.write_json(args.out)
+        prediction.write_json(args.out, extra={'map': scene.to_dict()})
     if args.render:
         from p2r_ros.viz import render_prediction
 
@@ -148,6 +151,9 @@ def _predict(args: argparse.Namespace) -> None:
                           title=f'{title}{len(prediction.ml)} boxes (ML), '
                                 f'{len(prediction.samples)} samples')
     _print_layout(prediction, args.out or args.out_bag)
+    where = f', in {args.out} under "map"' if args.out else ''
+    print(f'scene map: {len(scene)} objects over the recording, {len(scene.shown())} believed '
+          f'(belief >= {scene.settings.publish_above:g}){where}')
 
 
 def _pose_file(args: argparse.Namespace, source: Path, values: dict) -> 'Trajectory':
@@ -176,7 +182,7 @@ def _run_pipeline(args: argparse.Namespace, source: Path, traj: 'Trajectory | No
         print(f'{source.name} spans {traj.duration_s:.0f} s, more than one {values["window_s"]:g} s '
               f'window: it runs as p2r_node runs it, a window every '
               f'{1 / values["inference_rate_hz"]:g} s of recording time; --out gets the last '
-              f"window's layout", flush=True)
+              f"window's layout and the scene map of all windows", flush=True)
         result = process_trajectory(traj, predictor, values, progress=not args.quiet)
         what = f'{result.counters["received"]} frames'
     counts = result.counters

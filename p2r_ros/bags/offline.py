@@ -5,8 +5,10 @@ its clock, which under use_sim_time is the bag's time. Here the ticks are those 
 log time, and each tick sees the pose messages logged up to it, so a bag processed here gives the
 layouts the node gives when the bag is replayed into it, minus the scheduling noise of a live
 graph. Inference runs inline (there is never a busy worker to skip a tick for), and sampled layouts
-are always built, because the output bag is their subscriber. A pose file longer than one
-window goes through the same pipeline, each frame arriving at its stamp (process_trajectory).
+are always built, because the output bag is their subscriber. Every window also goes into a scene
+map, as in the node (streaming/output.SceneOutput), and the map is in the result. A pose file
+longer than one window goes through the same pipeline, each frame arriving at its stamp
+(process_trajectory).
 """
 
 from collections import deque
@@ -25,8 +27,16 @@ from p2r_ros.inference.predictor import Predictor
 from p2r_ros.messages.k4a import K4ABodySelector
 from p2r_ros.messages.markers import MARKER_ARRAY_TYPE
 from p2r_ros.streaming.errors import RejectedFrameError
-from p2r_ros.streaming.output import LayoutOutput
-from p2r_ros.streaming.params import INPUT_TYPES, make_settings, make_source, make_style, make_window
+from p2r_ros.streaming.output import LayoutOutput, SceneOutput
+from p2r_ros.streaming.params import (
+    INPUT_TYPES,
+    make_map_settings,
+    make_settings,
+    make_source,
+    make_style,
+    make_window,
+)
+from p2r_ros.streaming.scene_map import SceneMap
 from p2r_ros.streaming.stream import Job, LayoutStream, PoseSource, run_job
 
 # Called with each tick's log time and prediction, in order, as they are published.
@@ -35,14 +45,15 @@ LayoutCallback = Callable[[int, Prediction], None]
 
 @dataclass
 class OfflineResult:
-    """What processing a recording gave: how many layouts, the last one and its window, and the
-    counters. Only the last is kept, so memory does not grow with the recording's length; a
-    caller that wants every layout passes `on_layout`.
+    """What processing a recording gave: how many layouts, the last one and its window, the scene
+    map of all windows, and the counters. Only the last layout is kept, so memory does not grow
+    with the recording's length; a caller that wants every layout passes `on_layout`.
     """
 
     layouts: int = 0
     last: Prediction | None = None  # the prediction of the last window, which saw the most
     last_window: Trajectory | None = None  # the window of the last prediction
+    map: SceneMap | None = None  # every window fused (streaming/scene_map.py)
     counters: dict[str, int] = field(default_factory=dict)
 
 
@@ -160,6 +171,8 @@ class _BagRun:
         self.period_ns = round(1e9 / values['inference_rate_hz'])
         self.in_flight = 2 * workers  # ticks allowed to wait for their inference before reading on
         self.output = LayoutOutput(self._write_markers, make_style(values), values['output_frame'])
+        self.scene_output = SceneOutput(SceneMap(make_map_settings(values)), self._write_markers,
+                                        make_style(values), values['output_frame'])
         self.result = OfflineResult()
         self.pending: deque = deque()  # ('tick', at_ns, job, future) or ('raw', topic, type, data, at_ns)
         self.ticks_pending = 0
@@ -168,7 +181,9 @@ class _BagRun:
     def finished(self) -> OfflineResult:
         """The result of the whole run, with the stream's and the output's counters."""
         self.result.counters = {**self.stream.counters(), 'inferences': self.result.layouts,
-                                'stale_clears': self.output.stale_clears}
+                                'stale_clears': self.output.stale_clears,
+                                'map_errors': self.scene_output.errors}
+        self.result.map = self.scene_output.scene
         return self.result
 
     def _write_markers(self, topic: str, data: bytes) -> None:
@@ -245,3 +260,4 @@ class _BagRun:
             self.on_layout(at_ns, prediction)
         self._write_at_ns = at_ns
         self.output.publish(prediction, job.window, job.with_samples)
+        self.scene_output.take(prediction, job.window)

@@ -1,7 +1,7 @@
 """Layouts: the predicted furniture, as the API, the JSON files and the ROS markers carry it."""
 
 import json
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -106,7 +106,11 @@ class Prediction:
                         for s in data.get('samples', []))
         return cls(ml=ml, samples=samples)
 
-    def write_json(self, path: str | Path) -> None:
-        """Write the JSON file atomically."""
+    def write_json(self, path: str | Path, extra: Mapping[str, object] | None = None) -> None:
+        """Write the JSON file atomically, with `extra` top-level keys beside the prediction's
+        (the scene map of a recording: `from_dict` and older readers pass over them).
+        """
+        data = self.to_dict()
+        data.update(extra or {})
         with atomic_output(path) as tmp:
-            tmp.write_text(json.dumps(self.to_dict(), indent=1) + '\n')
+            tmp.write_text(json.dumps(data, indent=1) + '\n')

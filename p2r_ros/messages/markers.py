@@ -14,7 +14,7 @@ markers cost 40 times as much. `marker_array` gives message objects where code w
 here needs rclpy.init or a node.
 """
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,6 +32,9 @@ ML_BOX_NS = 'p2r/ml/box'
 ML_EDGES_NS = 'p2r/ml/edges'
 ML_LABEL_NS = 'p2r/ml/label'
 SAMPLE_NS_PREFIX = 'p2r/sample/'
+# The scene map: one namespace per object id, so an object keeps its markers for its whole life.
+SCENE_NS_PREFIX = 'p2r/scene/'
+SCENE_BOX_ID, SCENE_EDGES_ID, SCENE_LABEL_ID = 0, 1, 2
 GROUND_TRUTH_NS = 'p2r/ground_truth'
 GROUND_TRUTH_LABEL_NS = GROUND_TRUTH_NS + '/label'
 # A nearly invisible CUBE per reference box carries its exact geometry for programs reading a bag.
@@ -200,6 +203,31 @@ def layout_markers(layout: Layout, style: MarkerStyle) -> list[MarkerRecord]:
     return markers
 
 
+def scene_markers(objects: Mapping[int, Box], style: MarkerStyle) -> list[MarkerRecord]:
+    """A CUBE, a LINE_LIST and a TEXT per scene-map object in namespace p2r/scene/<object id>, with
+    marker ids SCENE_BOX_ID, SCENE_EDGES_ID and SCENE_LABEL_ID; each Box's score is the object's
+    belief, and the label reads "<class> <belief>". MarkerSlots then DELETEs exactly the
+    namespaces of objects no longer shown.
+    """
+    _check_style(style)
+    ids = sorted(objects)
+    layout = Layout(tuple(objects[i] for i in ids))
+    rows = _layout_rows(layout, 'objects')
+    if not len(rows):
+        return []
+    edges = _edge_segments(rows)
+    markers = []
+    for k, (object_id, box, row) in enumerate(zip(ids, layout.boxes, rows, strict=True)):
+        if isinstance(object_id, bool) or not isinstance(object_id, int) or object_id < 0:
+            raise ValueError(f'object ids must be non-negative integers, got {object_id!r}')
+        ns, rgb = f'{SCENE_NS_PREFIX}{object_id}', CLASS_COLORS[box.label]
+        markers.append(_cube(ns, SCENE_BOX_ID, row, _color(rgb, style.box_alpha), style))
+        markers.append(_line_list(ns, SCENE_EDGES_ID, edges[k], _color(rgb, 1.0), style))
+        markers.append(_text(ns, SCENE_LABEL_ID, f'{box.label} {box.score:.2f}', _label_position(row, style),
+                             _color(rgb, 1.0), style))
+    return markers
+
+
 def sample_markers(samples: Sequence[Layout], style: MarkerStyle) -> list[MarkerRecord]:
     """One faint LINE_LIST wireframe per box of sampled layout k, in namespace p2r/sample/<k>."""
     _check_style(style)
@@ -300,6 +328,11 @@ def _yaw_of(marker: Marker) -> float:
     return float(wrap_angle(2.0 * np.arctan2(q.z, q.w)))
 
 
+def _box_of(label: str, score: float, row: np.ndarray) -> Box:
+    return Box(label=label, score=score, center=tuple(row[:3].tolist()), size=tuple(row[3:6].tolist()),
+               yaw=float(row[6]))
+
+
 def _label_and_score(marker: Marker) -> tuple[str, float]:
     label, _, score = marker.text.rpartition(' ')
     try:
@@ -348,10 +381,33 @@ def layout_from_markers(msg: MarkerArray, ns_box: str = ML_BOX_NS, ns_label: str
     for slot in sorted(cubes):
         cube = cubes[slot]
         label, score = _label_and_score(texts[slot])
-        row = _cube_row(cube)
-        boxes.append(Box(label=label, score=score, center=tuple(row[:3].tolist()),
-                         size=tuple(row[3:6].tolist()), yaw=float(row[6])))
+        boxes.append(_box_of(label, score, _cube_row(cube)))
     return Layout(tuple(boxes), frame_id=frame_id, stamp_ns=stamp_ns)
+
+
+def scene_from_markers(msg: MarkerArray) -> dict[int, Box]:
+    """The scene-map objects a p2r/scene array shows, by object id (each Box's score: its belief,
+    to the label's two decimals); DELETEs and other namespaces are passed over.
+    """
+    cubes: dict[int, Marker] = {}
+    texts: dict[int, Marker] = {}
+    for marker in msg.markers:
+        if marker.action != Marker.ADD or not marker.ns.startswith(SCENE_NS_PREFIX):
+            continue
+        suffix = marker.ns.removeprefix(SCENE_NS_PREFIX)
+        if not suffix.isdigit():
+            raise ValueError(f'{marker.ns} is not p2r/scene/<object id>')
+        if marker.id == SCENE_BOX_ID:
+            cubes[int(suffix)] = marker
+        elif marker.id == SCENE_LABEL_ID:
+            texts[int(suffix)] = marker
+    if cubes.keys() != texts.keys():
+        raise ValueError(f'scene objects with a box ({sorted(cubes)}) and with a label ({sorted(texts)}) '
+                         'differ')
+    objects = {}
+    for object_id in sorted(cubes):
+        objects[object_id] = _box_of(*_label_and_score(texts[object_id]), _cube_row(cubes[object_id]))
+    return objects
 
 
 def ground_truth_from_markers(msg: MarkerArray) -> tuple[np.ndarray, list[str]]:

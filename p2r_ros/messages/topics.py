@@ -8,6 +8,7 @@ POSES_TOPIC = 'skeleton/poses'
 K4A_TOPIC = 'body_tracking_data'
 LAYOUT_TOPIC = 'p2r/layout'
 SAMPLES_TOPIC = 'p2r/layout_samples'
+SCENE_TOPIC = 'p2r/scene'
 DIAGNOSTICS_TOPIC = '/diagnostics'
 
 RECORDED_POSES_TOPIC = '/' + POSES_TOPIC

@@ -1,12 +1,16 @@
-"""The layouts on display: what goes out on p2r/layout and p2r/layout_samples, and when it is deleted.
+"""What is on display: p2r/layout and p2r/layout_samples per window, p2r/scene for the scene map.
 
 The live node and offline bag processing show the same markers in the same order, so one object
-decides them: each prediction replaces the previous one slot by slot (MarkerSlots DELETEs exactly
-the boxes that vanished), and a stale input deletes what is shown, once. Where the bytes go is the
-caller's: the node hands over its publishers, offline processing its bag writer.
+per display decides them: each prediction replaces the previous one slot by slot (MarkerSlots
+DELETEs exactly the boxes that vanished), and a stale input deletes what is shown, once. The scene
+map outlives windows and silences, so its display is another object: every window goes into the
+map, and the map's shown objects go out, each in its own namespace, with DELETEs for the refuted.
+Where the bytes go is the caller's: the node hands over its publishers, offline processing its bag
+writer.
 """
 
 from collections.abc import Callable
+from dataclasses import replace
 
 from p2r_ros.core.layout import Prediction
 from p2r_ros.core.trajectory import Trajectory
@@ -15,9 +19,12 @@ from p2r_ros.messages.markers import (
     MarkerStyle,
     layout_markers,
     sample_markers,
+    scene_markers,
     serialize_markers,
 )
-from p2r_ros.messages.topics import LAYOUT_TOPIC, SAMPLES_TOPIC
+from p2r_ros.messages.topics import LAYOUT_TOPIC, SAMPLES_TOPIC, SCENE_TOPIC
+from p2r_ros.streaming.errors import MapError
+from p2r_ros.streaming.scene_map import MapUpdate, SceneMap
 
 # Receives one serialised visualization_msgs/MarkerArray and the (relative) topic it belongs on.
 MarkerSink = Callable[[str, bytes], None]
@@ -68,3 +75,47 @@ class LayoutOutput:
         self._shown = None
         self.stale_clears += 1
         return True
+
+
+class SceneOutput:
+    """Feeds each window into a scene map and shows the map's believed objects on p2r/scene.
+
+    Each message holds every shown object (so a late subscriber of the latched topic has the whole
+    map) and DELETEs the namespaces of objects refuted or fallen below publish_above since the last.
+    `scene`, `style` and `output_frame` may be replaced at any time; the next message uses them.
+    """
+
+    def __init__(self, scene: SceneMap, send: MarkerSink, style: MarkerStyle, output_frame: str = '') -> None:
+        self.scene = scene
+        self.send = send
+        self.style = style
+        self.output_frame = output_frame
+        self._slots = MarkerSlots()
+        self._frame: str | None = None  # the frame of the last message, for DELETEs after a clear
+        self.errors = 0                 # windows the map refused (another frame)
+        self.last_error: MapError | None = None
+
+    def take(self, prediction: Prediction, window: Trajectory) -> MapUpdate | None:
+        """One window into the map, then the map on display; None (counted, `last_error` says
+        why) when the map refuses the window.
+        """
+        try:
+            update = self.scene.update(prediction, window)
+        except MapError as error:
+            self.errors += 1
+            self.last_error = error
+            return None
+        self.show()
+        return update
+
+    def show(self) -> None:
+        """Publish the map as it is now (after a load or a clear too); nothing while nothing was
+        ever shown and there is no frame to show it in.
+        """
+        frame = self.output_frame or self.scene.frame_id or self._frame
+        if frame is None:
+            return
+        shown = {o.id: replace(o.box, score=o.belief) for o in self.scene.shown()}
+        markers = self._slots.update(scene_markers(shown, self.style))
+        self.send(SCENE_TOPIC, serialize_markers(markers, frame, self.scene.stamp_ns))
+        self._frame = frame

@@ -18,6 +18,7 @@ import yaml
 
 from p2r_ros.messages.markers import MARKER_ARRAY_TYPE, MarkerStyle
 from p2r_ros.streaming.errors import ParameterError
+from p2r_ros.streaming.scene_map import MapSettings
 from p2r_ros.streaming.stream import PoseSource, StreamSettings
 from p2r_ros.streaming.window import PoseWindow
 
@@ -109,11 +110,58 @@ PARAMS: tuple[Param, ...] = (
           high=3600.0),
     Param('diagnostics_period_s', 1.0, 'seconds between /diagnostics messages', live=False,
           low=0.1, high=3600.0),
+    # The scene map (streaming/scene_map.py): every object used, remembered across windows.
+    Param('map_file', '', 'scene map JSON, loaded at start-up and saved atomically after every '
+          'change (and by ~/save_map), so a restart loses nothing; empty = kept in memory only',
+          live=False),
+    Param('map_match_iou', _default(MapSettings, 'match_iou'),
+          "oriented-box IoU at which a window's box is a known object of its class (the decoder's "
+          'own NMS overlap: two boxes overlapping more are one object)', low=0.01, high=1.0),
+    Param('map_match_distance_m', _default(MapSettings, 'match_distance_m'),
+          'or floor distance of the centres at which it is: small boxes (a lamp, a faucet) '
+          'jitter off any IoU from window to window', low=0.0, high=10.0),
+    Param('map_reach_m', _default(MapSettings, 'reach_m'),
+          "the pelvis this close to an object's footprint could have used it: the window covers "
+          'the spot, so its boxes there (or their absence) are evidence', low=0.0, high=10.0),
+    Param('map_revisit_s', _default(MapSettings, 'revisit_s'),
+          'away this long, the next approach is a new episode: overlapping windows see one stay '
+          'a hundred times, and each episode moves the belief once', low=0.1, high=3600.0),
+    Param('map_dwell_s', _default(MapSettings, 'dwell_s'),
+          'an episode this short that gave no box is walking past, no miss: the model only sees '
+          'furniture that is used', low=0.0, high=3600.0),
+    Param('map_pass_margin_m', _default(MapSettings, 'pass_margin_m'),
+          'the footprint is shrunk by this before an upright pelvis inside it refutes the object '
+          '(the box error of a good box)', low=0.0, high=2.0),
+    Param('map_upright_share', _default(MapSettings, 'upright_share'),
+          "pelvis height over the feet, as a share of the person's standing height, that counts as "
+          'walking through, not sitting on', low=0.05, high=1.0),
+    Param('map_hit', _default(MapSettings, 'hit'),
+          'belief update of an episode with a matching box, as a probability (log-odds added)',
+          low=0.501, high=0.999),
+    Param('map_miss', _default(MapSettings, 'miss'),
+          'belief update of an episode within reach with no box: weaker than a hit, since the model '
+          'misses real objects too', low=0.001, high=0.499),
+    Param('map_pass_through', _default(MapSettings, 'pass_through'),
+          'belief update of an upright crossing of the footprint: strong, nobody walks through '
+          'furniture; one crossing refutes an object seen once', low=0.001, high=0.499),
+    Param('map_initial', _default(MapSettings, 'initial'),
+          "a new object's belief before its first episode counts: as likely as not",
+          low=0.001, high=0.999),
+    Param('map_delete_below', _default(MapSettings, 'delete_below'),
+          'an object whose belief falls below this is refuted: removed and its markers deleted',
+          low=0.001, high=0.999),
+    Param('map_publish_above', _default(MapSettings, 'publish_above'),
+          'objects at this belief or more are shown on p2r/scene (one hit from the initial 0.5 '
+          'gives 0.7)', low=0.001, high=0.999),
+    Param('map_max_belief', _default(MapSettings, 'max_belief'),
+          'beliefs stop here, so an object used for hours still falls after a few contrary '
+          'episodes', low=0.001, high=0.999),
 )
 PARAM_BY_NAME = {p.name: p for p in PARAMS}
 STYLE_PARAMS = {'box_alpha': 'box_alpha', 'sample_alpha': 'sample_alpha', 'line_width': 'line_width',
                  'text_height': 'text_height', 'marker_lifetime_s': 'lifetime_s'}
 SETTINGS_PARAMS = {f.name for f in fields(StreamSettings)}
+MAP_PARAMS = {f'map_{f.name}': f.name for f in fields(MapSettings)}
 # The message type each input_type subscribes to, by its ROS name (as a bag and the graph name it).
 INPUT_TYPES = {'pose_array': 'geometry_msgs/msg/PoseArray', 'k4a_marker_array': MARKER_ARRAY_TYPE}
 CHOICES = {'input_type': tuple(INPUT_TYPES),
@@ -222,6 +270,11 @@ def make_window(values: Mapping[str, object]) -> PoseWindow:
 def make_settings(values: Mapping[str, object]) -> StreamSettings:
     """When inference runs and what it returns."""
     return StreamSettings(**{k: values[k] for k in SETTINGS_PARAMS})
+
+
+def make_map_settings(values: Mapping[str, object]) -> MapSettings:
+    """How windows update the scene map."""
+    return MapSettings(**{field: values[name] for name, field in MAP_PARAMS.items()})
 
 
 def make_style(values: Mapping[str, object]) -> MarkerStyle:

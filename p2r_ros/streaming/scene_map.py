@@ -237,18 +237,21 @@ class _BodyPath:
         self.standing_m = max(float(np.percentile(self.height[known], 95)) if known.any() else 0.0,
                               LEAST_STANDING_PELVIS_M)
 
-    def near_and_inside(self, rows: np.ndarray, settings: MapSettings) -> tuple[np.ndarray, np.ndarray]:
+    def near_and_inside(self, rows: np.ndarray, settings: MapSettings,
+                        frames: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(P, N) masks: the pelvis within reach_m of each footprint, and upright (upright_share of
-        the standing height) inside the footprint shrunk by pass_margin_m.
+        the standing height) inside the footprint shrunk by pass_margin_m; False outside `frames`.
         """
-        if not len(self.pelvis) or not len(rows):
-            empty = np.zeros((len(self.pelvis), len(rows)), bool)
-            return empty, empty
-        local = np.abs(points_to_box_frames(self.pelvis, rows)[..., :2])
+        near = np.zeros((len(self.pelvis), len(rows)), bool)
+        inside = near.copy()
+        frames = np.ones(len(self.pelvis), bool) if frames is None else frames
+        if not frames.any() or not len(rows):
+            return near, inside
+        local = np.abs(points_to_box_frames(self.pelvis[frames], rows)[..., :2])
         half = rows[None, :, 3:5] / 2.0
-        near = np.linalg.norm(np.maximum(local - half, 0.0), axis=-1) <= settings.reach_m
-        upright = self.height >= settings.upright_share * self.standing_m
-        inside = (local <= half - settings.pass_margin_m).all(axis=-1) & upright[:, None]
+        near[frames] = np.linalg.norm(np.maximum(local - half, 0.0), axis=-1) <= settings.reach_m
+        upright = self.height[frames] >= settings.upright_share * self.standing_m
+        inside[frames] = (local <= half - settings.pass_margin_m).all(axis=-1) & upright[:, None]
         return near, inside
 
 
@@ -328,9 +331,14 @@ class SceneMap:
             assigned[len(tracks) - 1] = i
             added.append(track.id)
         seen = ok.any(axis=0) if ok.size else np.zeros(len(known), bool)
+        # Known objects have seen the poses of earlier windows already: only the newer ones are
+        # evidence for them (and cost nothing twice); a new object looks at its whole window.
         path = _BodyPath(window)
-        fused_rows = np.array([t.row() if t.weight else rows[assigned[k]] for k, t in enumerate(tracks)])
-        near, inside = path.near_and_inside(fused_rows.reshape(-1, 7), settings)
+        fresh = path.stamps > self.stamp_ns
+        near, inside = path.near_and_inside(known, settings, fresh)
+        born = rows[[assigned[k] for k in range(len(known), len(tracks))]].reshape(-1, 7)
+        new_near, new_inside = path.near_and_inside(born, settings)
+        near, inside = np.hstack([near, new_near]), np.hstack([inside, new_inside])
         supported, weakened = [], []
         changed = bool(added)
         for k, track in enumerate(tracks):
