@@ -1,5 +1,6 @@
 """Recordings end to end: offline bag processing, replay into the live node, and bad recordings."""
 
+import json
 import os
 import signal
 import subprocess
@@ -20,12 +21,13 @@ from p2r_ros.bags.recording import read_ground_truth, write_recording
 from p2r_ros.cli import main
 from p2r_ros.core.layout import Prediction
 from p2r_ros.core.trajectory import Trajectory
-from p2r_ros.messages.markers import layout_from_markers
-from p2r_ros.messages.topics import GROUND_TRUTH_TOPIC, LAYOUT_TOPIC
+from p2r_ros.messages.markers import layout_from_markers, scene_from_markers
+from p2r_ros.messages.topics import GROUND_TRUTH_TOPIC, LAYOUT_TOPIC, SCENE_TOPIC
 from p2r_ros.messages.topics import RECORDED_POSES_TOPIC as POSES
 from p2r_ros.ros.node import P2RNode
 from p2r_ros.ros.replay import Replayer
 from p2r_ros.streaming.params import defaults
+from p2r_ros.streaming.scene_map import SceneMap
 
 SETTINGS = dict(window_s=20.0, min_window_s=5.0, inference_rate_hz=2.0, num_samples=3)
 SECONDS = 30
@@ -91,10 +93,13 @@ def test_a_pose_file_gets_the_windows_its_bag_gets(recording, sample_30hz, shipp
     from_file = []
     result = process_trajectory(traj, shipped_predictor, values(), progress=False,
                                 on_layout=lambda tick, p: from_file.append((tick, p)))
-    _, from_bag = run_collecting(recording, POSES, shipped_predictor, values(), progress=False)
+    bag_result, from_bag = run_collecting(recording, POSES, shipped_predictor, values(), progress=False)
     assert len(from_file) >= 2 * (SECONDS - 5) - 1 and result.layouts == len(from_file)
     assert from_file == from_bag and result.last is from_file[-1][1]
     assert result.counters['accepted'] == 30 * SECONDS
+    # Both fuse every window into the scene map through the same code: the same map, ids and all.
+    assert len(result.map) >= 1 and result.counters['map_errors'] == 0
+    assert result.map.to_dict() == bag_result.map.to_dict()
 
 
 def test_replayed_bag_gives_the_live_node_the_offline_layouts(ros_context, executor, recording,
@@ -140,13 +145,21 @@ def test_predict_bag_command_writes_the_layout_bag_and_json(tmp_path, recording,
     code = main(['predict', str(recording), '--out', str(tmp_path / 'layout.json'), '--out-bag',
                  str(tmp_path / 'layout.mcap'), '--quiet', '--samples', '2'])
     assert code == 0
-    prediction = Prediction.from_dict(__import__('json').loads((tmp_path / 'layout.json').read_text()))
+    data = json.loads((tmp_path / 'layout.json').read_text())
+    prediction = Prediction.from_dict(data)
     assert len(prediction.samples) == 2
+    # The scene map of every window sits beside the last window's layout, and the bag shows it.
+    scene = SceneMap.from_dict(data['map'])
+    assert len(scene) >= 1 and scene.frame_id == prediction.ml.frame_id
     topics = bag_topics(tmp_path / 'layout.mcap')
-    assert set(topics) == {POSES, GROUND_TRUTH_TOPIC, '/p2r/layout', '/p2r/layout_samples'}
+    assert set(topics) == {POSES, GROUND_TRUTH_TOPIC, '/p2r/layout', '/p2r/layout_samples', '/p2r/scene'}
+    last_scene = list(read_messages(tmp_path / 'layout.mcap', ['/' + SCENE_TOPIC]))[-1].decode()
+    assert {i: b.label for i, b in scene_from_markers(last_scene).items()} == \
+        {o.id: o.label for o in scene.shown()}
     boxes, labels = read_ground_truth(tmp_path / 'layout.mcap')
     assert len(boxes) == len(labels) > 0
-    assert 'pose messages' in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert 'pose messages' in out and f'scene map: {len(scene)} objects' in out
 
 
 def _damaged(tmp_path, recording, kind):

@@ -6,9 +6,16 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from p2r_ros.core.layout import Box, Layout, Prediction
 from p2r_ros.core.trajectory import Trajectory
-from p2r_ros.messages.markers import ML_BOX_NS, MarkerStyle, layout_from_markers
-from p2r_ros.messages.topics import LAYOUT_TOPIC, SAMPLES_TOPIC
-from p2r_ros.streaming.output import LayoutOutput
+from p2r_ros.messages.markers import (
+    ML_BOX_NS,
+    SCENE_NS_PREFIX,
+    MarkerStyle,
+    layout_from_markers,
+    scene_from_markers,
+)
+from p2r_ros.messages.topics import LAYOUT_TOPIC, SAMPLES_TOPIC, SCENE_TOPIC
+from p2r_ros.streaming.output import LayoutOutput, SceneOutput
+from p2r_ros.streaming.scene_map import MapSettings, SceneMap
 
 
 def _window(frame_id: str = 'odom', last_stamp_ns: int = 7_000_000_000) -> Trajectory:
@@ -74,3 +81,47 @@ def test_style_and_frame_changes_apply_to_the_next_update():
     (_, msg), = sent.sent
     cube = next(m for m in msg.markers if m.ns == ML_BOX_NS)
     assert cube.color.a == np.float32(0.9) and cube.header.frame_id == 'base_link'
+
+
+def _standing_by(x: float, y: float, last_stamp_ns: int, frame_id: str = 'odom') -> Trajectory:
+    """Twelve seconds standing still at (x, y), feet on the floor, up to last_stamp_ns."""
+    joints = np.zeros((121, 22, 3), np.float32)
+    joints[:, :, :2] = (x, y)
+    joints[:, :, 2] = 0.95
+    joints[:, [10, 11], 2] = 0.05
+    stamps = last_stamp_ns - np.arange(120, -1, -1, dtype=np.int64) * 100_000_000
+    return Trajectory(joints, np.ones((121, 22), bool), stamps, frame_id)
+
+
+def test_the_scene_shows_each_object_in_its_own_namespace_and_deletes_the_refuted():
+    sent = Recorder()
+    # A miss refutes at once here, so that one window without a box removes an object.
+    output = SceneOutput(SceneMap(MapSettings(miss=0.01, dwell_s=0.0, revisit_s=1.0)), sent, MarkerStyle())
+    output.show()
+    assert sent.sent == []  # no frame yet: nothing to show, nothing sent
+    update = output.take(_prediction('chair', 'desk'), _standing_by(0.5, -0.8, 20_000_000_000))
+    assert update.added == (0, 1)
+    topic, msg = sent.sent[-1]
+    shown = scene_from_markers(msg)
+    assert topic == SCENE_TOPIC and {i: b.label for i, b in shown.items()} == {0: 'chair', 1: 'desk'}
+    assert shown[0].score == 0.7 and msg.markers[0].header.frame_id == 'odom'
+    assert {m.ns for m in msg.markers} == {f'{SCENE_NS_PREFIX}0', f'{SCENE_NS_PREFIX}1'}
+    # Back by the chair (x 0) for 12 s, out of the desk's reach, no box, then gone for 12 s.
+    output.scene.settings = MapSettings(miss=0.01, dwell_s=0.0, revisit_s=1.0, reach_m=0.3)
+    near = _standing_by(0.0, -0.4, 35_000_000_000)
+    away = _standing_by(-5.0, -0.8, 47_100_000_000)
+    window = Trajectory(np.concatenate([near.joints, away.joints]), np.ones((242, 22), bool),
+                        np.concatenate([near.timestamps_ns, away.timestamps_ns]), 'odom')
+    update = output.take(_prediction(), window)
+    assert update.refuted == (0,)
+    _, msg = sent.sent[-1]
+    assert set(scene_from_markers(msg)) == {1}
+    assert sorted(m.id for m in msg.markers if m.ns == f'{SCENE_NS_PREFIX}0' and m.action == Marker.DELETE) \
+        == [0, 1, 2]
+
+
+def test_a_window_in_another_frame_is_counted_not_fused():
+    output = SceneOutput(SceneMap(), Recorder(), MarkerStyle())
+    assert output.take(_prediction('chair'), _standing_by(0.5, -0.8, 20_000_000_000)) is not None
+    assert output.take(_prediction('chair'), _standing_by(0.5, -0.8, 21_000_000_000, 'map')) is None
+    assert output.errors == 1 and 'clear the map' in str(output.last_error) and len(output.scene) == 1

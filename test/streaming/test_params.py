@@ -10,11 +10,13 @@ from p2r_ros.streaming.params import (
     PARAMS,
     defaults,
     load_params_file,
+    make_map_settings,
     make_settings,
     make_style,
     make_window,
     params_file_text,
 )
+from p2r_ros.streaming.scene_map import MapSettings
 from p2r_ros.streaming.stream import StreamSettings
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'p2r_node.yaml'
@@ -37,6 +39,7 @@ def test_component_defaults_are_the_parameter_defaults():
     values = defaults()
     assert make_settings(values) == StreamSettings()
     assert make_style(values) == MarkerStyle()
+    assert make_map_settings(values) == MapSettings()
     assert (values['max_gap_s'], values['jump_back_s']) == (5.0, 2.0)  # as docs/NODE.md states them
 
 
