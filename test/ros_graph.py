@@ -1,6 +1,27 @@
-"""Waiting on a real ROS graph in tests: spin an executor until something has happened."""
+"""A real ROS graph in tests: the node under test, probe nodes, and spinning until something happened."""
 
 import time
+
+from rclpy.parameter import Parameter
+
+
+def make_node(ros_context, executor, predictor, **params):
+    """A P2RNode with the given parameter overrides, added to the executor."""
+    from p2r_ros.ros.node import P2RNode
+
+    overrides = [Parameter(k, value=v) for k, v in params.items()]
+    node = P2RNode(predictor, context=ros_context, parameter_overrides=overrides)
+    executor.add_node(node)
+    return node
+
+
+def probe(ros_context, executor, name='probe'):
+    """A plain node on the executor, for a test's publishers, subscriptions and clients."""
+    from rclpy.node import Node
+
+    node = Node(name, context=ros_context)
+    executor.add_node(node)
+    return node
 
 
 def spin_until(executor, predicate, timeout_s: float = 10.0, step=None) -> bool:

@@ -4,13 +4,17 @@ Pose callbacks only convert and append to the window, so input never queues behi
 timer takes the newest window and hands it to one worker thread; while that thread is busy, ticks are
 skipped (and counted), never queued. Markers carry the input frame and the stamp of the newest pose
 in the window, so downstream consumers and RViz line them up with the data, also on bag replay.
+The worker also feeds each window into the scene map, which p2r/scene shows and map_file keeps.
 """
 
+import os
 import sys
 import threading
 import time
 from collections.abc import Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import rclpy
@@ -29,8 +33,9 @@ from rclpy.exceptions import ParameterException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from std_msgs.msg import Header
+from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
 from p2r_ros.core.entry import run_program
@@ -38,12 +43,20 @@ from p2r_ros.core.layout import Prediction
 from p2r_ros.inference.predictor import Predictor
 from p2r_ros.messages.k4a import K4ABodySelector
 from p2r_ros.messages.markers import MarkerStyle
-from p2r_ros.messages.topics import DIAGNOSTICS_TOPIC, K4A_TOPIC, LAYOUT_TOPIC, POSES_TOPIC, SAMPLES_TOPIC
+from p2r_ros.messages.topics import (
+    DIAGNOSTICS_TOPIC,
+    K4A_TOPIC,
+    LAYOUT_TOPIC,
+    POSES_TOPIC,
+    SAMPLES_TOPIC,
+    SCENE_TOPIC,
+)
 from p2r_ros.ros.process import ros_process
-from p2r_ros.streaming.errors import ParameterError, RejectedFrameError
-from p2r_ros.streaming.output import LayoutOutput
+from p2r_ros.streaming.errors import MapError, ParameterError, RejectedFrameError
+from p2r_ros.streaming.output import LayoutOutput, SceneOutput
 from p2r_ros.streaming.params import (
     INPUT_TYPES,
+    MAP_PARAMS,
     NODE_NAME,
     PARAM_BY_NAME,
     PARAMS,
@@ -52,11 +65,13 @@ from p2r_ros.streaming.params import (
     Param,
     check_value,
     check_values,
+    make_map_settings,
     make_settings,
     make_source,
     make_style,
     make_window,
 )
+from p2r_ros.streaming.scene_map import SceneMap
 from p2r_ros.streaming.stream import Job, LayoutStream
 
 try:  # a real ROS install has tf2; the PyPI wheels do not
@@ -65,6 +80,10 @@ except ImportError:
     tf2_ros = None
 
 OUTPUT_QOS = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)
+# Every scene message holds the whole shown map, so the last one, latched, is all a late
+# subscriber (RViz started later, a planner restarted) needs; volatile subscribers match it too.
+SCENE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def _descriptor(param: Param) -> ParameterDescriptor:
@@ -108,7 +127,8 @@ class P2RNode(Node):
         self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix='p2r_inference')
         self._running: Future | None = None
         self.stats = {'inferences': 0, 'inference_errors': 0, 'skipped_busy': 0, 'clock_jumps': 0,
-                      'qos_incompatible': 0, 'input_lost': 0, 'wrong_type_publishers': 0}
+                      'qos_incompatible': 0, 'input_lost': 0, 'wrong_type_publishers': 0,
+                      'map_load_errors': 0, 'map_saves': 0, 'map_save_errors': 0}
         self._input_type = INPUT_TYPES[values['input_type']]
         self._warned_publishers: set[tuple[str, str, str]] = set()
         self.last_latency_s: float | None = None
@@ -125,10 +145,25 @@ class P2RNode(Node):
         self.samples_pub = self.create_publisher(MarkerArray, SAMPLES_TOPIC, OUTPUT_QOS,
                                                  event_callbacks=output_events)
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
-        publishers = {LAYOUT_TOPIC: self.layout_pub, SAMPLES_TOPIC: self.samples_pub}
+        self.scene_pub = self.create_publisher(MarkerArray, SCENE_TOPIC, SCENE_QOS,
+                                               event_callbacks=output_events)
+        publishers = {LAYOUT_TOPIC: self.layout_pub, SAMPLES_TOPIC: self.samples_pub,
+                      SCENE_TOPIC: self.scene_pub}
         # Serialised by the output, so that publishing is one copy into DDS (p2r_ros.messages.cdr).
-        self.output = LayoutOutput(lambda topic, data: publishers[topic].publish(data), make_style(values),
-                                   values['output_frame'])
+
+        def send(topic: str, data: bytes) -> None:
+            publishers[topic].publish(data)
+
+        self.output = LayoutOutput(send, make_style(values), values['output_frame'])
+        # The map is shared by the worker (updates) and the executor thread (services, diagnostics).
+        self._map_lock = threading.Lock()
+        self.map_path: Path | None = None       # where the map is saved; None: nowhere
+        self._map_unsaved_reason = 'map_file is empty: the map is kept in memory only'
+        self.scene_output = SceneOutput(self._open_map(values), send, make_style(values),
+                                        values['output_frame'])
+        self.scene_output.show()  # a loaded map is on p2r/scene (latched) before the first window
+        self.create_service(Trigger, '~/save_map', self._on_save_map)
+        self.create_service(Trigger, '~/clear_map', self._on_clear_map)
         input_qos = QoSProfile(depth=values['input_depth'],
                                reliability=qos_profile_sensor_data.reliability
                                if values['input_reliability'] == 'best_effort'
@@ -156,6 +191,66 @@ class P2RNode(Node):
             f'P2R-Net {model} ready: {self.source.layout.name} joints on '
             f'{self.subscription.topic_name}, window {values["window_s"]:g} s, inference at '
             f'{values["inference_rate_hz"]:g} Hz, layouts on {self.layout_pub.topic_name}')
+
+    # ---- scene map ---------------------------------------------------------------------------------
+    def _open_map(self, values: dict) -> SceneMap:
+        """The map of map_file when it holds one, else an empty map. A file that cannot be a map
+        is reported in one line and counted, and never overwritten (someone may want it back): the
+        node then keeps its map in memory. A directory that cannot take the file is a bad
+        parameter, refused at start-up.
+        """
+        settings = make_map_settings(values)
+        if not values['map_file']:
+            return SceneMap(settings)
+        path = Path(values['map_file']).expanduser()
+        if path.is_dir() or not path.parent.is_dir() or not os.access(path.parent, os.W_OK):
+            raise ParameterError(f'map_file {path}: not a file in a writable directory')
+        if not path.exists():
+            self.map_path = path
+            return SceneMap(settings)
+        try:
+            scene = SceneMap.load(path, settings)
+        except MapError as error:
+            self.stats['map_load_errors'] += 1
+            self._map_unsaved_reason = f'{error}; not overwriting it: move it away and restart'
+            self.get_logger().error(f'{error}; starting with an empty map kept in memory only, '
+                                    f'the file is left as it is')
+            return SceneMap(settings)
+        self.map_path = path
+        self.get_logger().info(f'scene map {path}: {len(scene)} objects, {len(scene.shown())} shown')
+        return scene
+
+    def _save_map(self) -> str | None:
+        """Save the map to map_file (the caller holds the map lock); why not, or None."""
+        if self.map_path is None:
+            return self._map_unsaved_reason
+        try:
+            self.scene_output.scene.save(self.map_path)
+        except OSError as error:  # a full disk: the map stays in memory, the next change tries again
+            self.stats['map_save_errors'] += 1
+            self.get_logger().error(f'cannot save the scene map to {self.map_path}: {error}',
+                                    throttle_duration_sec=5.0)
+            return f'cannot save to {self.map_path}: {error}'
+        self.stats['map_saves'] += 1
+        return None
+
+    def _on_save_map(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        with self._map_lock:
+            failure = self._save_map()
+            count = len(self.scene_output.scene)
+        response.success = failure is None
+        response.message = failure or f'saved {count} objects to {self.map_path}'
+        return response
+
+    def _on_clear_map(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        with self._map_lock:
+            removed = self.scene_output.scene.clear()
+            self.scene_output.show()  # DELETEs every object on display
+            failure = self._save_map() if self.map_path is not None else None
+        response.success = failure is None
+        response.message = failure or f'cleared {len(removed)} objects'
+        self.get_logger().info(f'scene map cleared ({len(removed)} objects)')
+        return response
 
     # ---- input -------------------------------------------------------------------------------------
     def _on_pose_array(self, raw: bytes) -> None:
@@ -261,6 +356,13 @@ class P2RNode(Node):
         self.stats['inferences'] += 1
         self.last_prediction = prediction
         self.output.publish(prediction, job.window, job.with_samples)
+        with self._map_lock:
+            update = self.scene_output.take(prediction, job.window)
+            if update is not None and update.changed and self.map_path is not None:
+                self._save_map()
+        if update is None:
+            self.get_logger().warn(f'scene map: {self.scene_output.last_error}',
+                                   throttle_duration_sec=5.0)
 
     # ---- parameters --------------------------------------------------------------------------------
     def _on_set_parameters(self, params: Sequence[Parameter]) -> SetParametersResult:
@@ -271,12 +373,18 @@ class P2RNode(Node):
                 return SetParametersResult(successful=False, reason=reason)
         settings = {k: v for k, v in changes.items() if k in SETTINGS_PARAMS}
         style = {STYLE_PARAMS[k]: v for k, v in changes.items() if k in STYLE_PARAMS}
+        map_settings = {MAP_PARAMS[k]: v for k, v in changes.items() if k in MAP_PARAMS}
         try:
             if settings:
                 with self._lock:
                     self.stream.update(**settings)
+            if map_settings:
+                with self._map_lock:
+                    scene = self.scene_output.scene
+                    scene.settings = replace(scene.settings, **map_settings)
             if style:
                 self.output.style = MarkerStyle(**{**vars(self.output.style), **style})
+                self.scene_output.style = self.output.style
             if {'body_id', 'sensor_to_world', 'world_frame'} & changes.keys():
                 self.k4a = K4ABodySelector(changes.get('sensor_to_world', self.k4a.sensor_to_world),
                                            changes.get('body_id', self.k4a.body_id),
@@ -284,7 +392,7 @@ class P2RNode(Node):
         except ValueError as error:
             return SetParametersResult(successful=False, reason=str(error))
         if 'output_frame' in changes:
-            self.output.output_frame = changes['output_frame']
+            self.output.output_frame = self.scene_output.output_frame = changes['output_frame']
         if 'inference_rate_hz' in changes:
             self.timer.cancel()
             self.destroy_timer(self.timer)
@@ -298,6 +406,10 @@ class P2RNode(Node):
             out = self.stream.counters()
         out.update(self.stats)
         out.update(published_layouts=self.output.published, stale_clears=self.output.stale_clears)
+        with self._map_lock:
+            scene = self.scene_output.scene
+            out.update(map_objects=len(scene), map_shown=len(scene.shown()),
+                       map_errors=self.scene_output.errors)
         return out
 
     def _check_input_publishers(self) -> None:

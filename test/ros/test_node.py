@@ -18,7 +18,7 @@ from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.time import Time
-from ros_graph import spin_until
+from ros_graph import make_node, probe, spin_until
 from rosgraph_msgs.msg import Clock
 from visualization_msgs.msg import MarkerArray
 
@@ -34,20 +34,6 @@ RELIABLE = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
 START_NS = 1_700_000_000_000_000_000
 FRAME_NS = 33_333_333  # 30 Hz
 ROOT = Path(__file__).resolve().parents[2]
-
-
-def make_node(ros_context, executor, predictor, **params):
-    overrides = [Parameter(k, value=v) for k, v in params.items()]
-    node = P2RNode(predictor, context=ros_context, parameter_overrides=overrides)
-    executor.add_node(node)
-    return node
-
-
-def probe(ros_context, executor, name='probe'):
-    from rclpy.node import Node
-    node = Node(name, context=ros_context)
-    executor.add_node(node)
-    return node
 
 
 def stream_and_listen(ros_context, executor, node):
