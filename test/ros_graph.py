@@ -1,5 +1,6 @@
 """A real ROS graph in tests: the node under test, probe nodes, and spinning until something happened."""
 
+import threading
 import time
 
 from rclpy.parameter import Parameter
@@ -34,3 +35,16 @@ def spin_until(executor, predicate, timeout_s: float = 10.0, step=None) -> bool:
         if predicate():
             return True
     return False
+
+
+def play_through(executor, replayer, timeout_s: float = 60.0) -> None:
+    """One pass of a Replayer's bag from its own thread while the executor spins, then a second
+    more for what is still in flight.
+    """
+    stop = threading.Event()
+    player = threading.Thread(target=replayer.play, args=(stop,))
+    player.start()
+    spin_until(executor, lambda: not player.is_alive(), timeout_s=timeout_s)
+    spin_until(executor, lambda: False, timeout_s=1.0)
+    stop.set()
+    player.join()

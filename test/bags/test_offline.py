@@ -5,14 +5,13 @@ import os
 import signal
 import subprocess
 import sys
-import threading
 from pathlib import Path
 
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from ros_graph import spin_until
+from ros_graph import play_through, spin_until
 from visualization_msgs.msg import Marker, MarkerArray
 
 from p2r_ros.bags.bag import bag_topics, read_messages
@@ -117,15 +116,9 @@ def test_replayed_bag_gives_the_live_node_the_offline_layouts(ros_context, execu
     probe.create_subscription(MarkerArray, LAYOUT_TOPIC, got.append,
                               QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
     executor.add_node(replayer)
-    stop = threading.Event()
     assert spin_until(executor, lambda: replayer.publishers_by_topic[POSES].get_subscription_count()
                       and node.layout_pub.get_subscription_count())
-    player = threading.Thread(target=replayer.play, args=(stop,))
-    player.start()
-    spin_until(executor, lambda: not player.is_alive(), timeout_s=30.0)
-    spin_until(executor, lambda: False, timeout_s=1.0)
-    stop.set()
-    player.join()
+    play_through(executor, replayer, timeout_s=30.0)
     assert replayer.sent == 30 * SECONDS and node.counters()['accepted'] == 30 * SECONDS
     live = [layout_from_markers(m) for m in got]
     live = [layout for layout in live if layout.boxes]

@@ -1,11 +1,9 @@
 """p2r_node's scene map over real DDS: a replayed recording builds it, the services save and clear
 it, and a restart from map_file brings it back."""
 
-import threading
-
 import pytest
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from ros_graph import make_node, probe, spin_until
+from ros_graph import make_node, play_through, probe, spin_until
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -59,13 +57,7 @@ def test_a_replayed_recording_builds_a_map_that_is_saved_cleared_and_reloaded(
     replayer.create_subscription(MarkerArray, SCENE_TOPIC, scenes.append, LATCHED)
     assert spin_until(executor, lambda: replayer.publishers_by_topic[POSES].get_subscription_count()
                       and node.scene_pub.get_subscription_count())
-    stop = threading.Event()
-    player = threading.Thread(target=replayer.play, args=(stop,))
-    player.start()
-    spin_until(executor, lambda: not player.is_alive(), timeout_s=60.0)
-    spin_until(executor, lambda: False, timeout_s=1.0)
-    stop.set()
-    player.join()
+    play_through(executor, replayer, timeout_s=60.0)
     counts = node.counters()
     assert counts['inferences'] >= 10 and counts['map_objects'] >= 1, counts
     assert counts['map_saves'] >= 1 and counts['map_errors'] == counts['map_save_errors'] == 0
