@@ -1,15 +1,19 @@
 """The pipeline between poses and layouts, with no ROS graph in it: the sliding window, when
-inference runs, and the node's parameters; the live node and offline bag processing both run it.
+inference runs, the scene map of every window, and the node's parameters; the live node and
+offline bag processing both run it.
 """
 
 from p2r_ros.core.lazy import lazy_attributes
 
 _MODULES = {
+    'MapError': 'errors',
     'ParameterError': 'errors',
     'RejectedFrameError': 'errors',
     'PARAMS': 'params',
     'defaults': 'params',
     'load_params_file': 'params',
+    'MapSettings': 'scene_map',
+    'SceneMap': 'scene_map',
     'Job': 'stream',
     'LayoutStream': 'stream',
     'PoseSource': 'stream',
