@@ -155,6 +155,17 @@ def test_predict_bag_command_writes_the_layout_bag_and_json(tmp_path, recording,
     assert 'pose messages' in out and f'scene map: {len(scene)} objects' in out
 
 
+def test_predict_of_a_one_window_pose_file_writes_the_map_of_that_window(tmp_path, sample_30hz):
+    path = tmp_path / 'take.npz'
+    np.savez(path, joints=sample_30hz.joints[:30 * 20], fps=30.0)
+    assert main(['predict', str(path), '--out', str(tmp_path / 'o.json'), '--quiet']) == 0
+    data = json.loads((tmp_path / 'o.json').read_text())
+    scene = SceneMap.from_dict(data['map'])
+    # Every box of the one window is a new object, ids in the layout's order.
+    assert [(o.id, o.label) for o in scene.objects()] == list(enumerate(b['label'] for b in data['ml']))
+    assert all(o.windows == 1 and o.first_seen_ns == data['stamp_ns'] for o in scene.objects())
+
+
 def _damaged(tmp_path, recording, kind):
     if kind == 'missing':
         return tmp_path / 'nothing.mcap'
