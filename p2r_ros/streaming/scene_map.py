@@ -310,8 +310,7 @@ class SceneMap:
         stamp = int(window.timestamps_ns[-1])
         rows, labels, scores = prediction.ml.arrays()
         spreads = self._spreads(prediction, rows, labels)
-        ids = sorted(self._tracks)
-        tracks = [self._tracks[i] for i in ids]
+        tracks = [self._tracks[i] for i in sorted(self._tracks)]
         known = np.array([t.row() for t in tracks]).reshape(-1, 7)
         ok, order = self._candidates(rows, labels, known, np.array([class_index(t.label) for t in tracks],
                                                                     dtype=np.int64))
@@ -362,8 +361,8 @@ class SceneMap:
             del self._tracks[track_id]
         self.frame_id = window.frame_id if self._tracks or self.frame_id else None
         self.stamp_ns = max(self.stamp_ns, stamp)
-        return MapUpdate(tuple(added), tuple(supported),
-                         tuple(i for i in weakened if i not in refuted), refuted, changed or bool(refuted))
+        return MapUpdate(tuple(added), tuple(supported), tuple(i for i in weakened if i not in refuted),
+                         refuted, changed)
 
     def _candidates(self, rows: np.ndarray, labels: np.ndarray, known: np.ndarray,
                     known_labels: np.ndarray) -> tuple[np.ndarray, list[tuple[int, int]]]:
