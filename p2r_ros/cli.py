@@ -28,7 +28,7 @@ def _generate(args: argparse.Namespace) -> None:
 
     options = default_options(args.sequences, rooms=args.rooms, seed=args.seed, fps=args.fps,
                               rooms_per_house=args.rooms_per_house,
-                              behaviour_version=args.behaviour)
+                              behaviour_version=args.behaviour, minutes=args.minutes)
     manifest = generate_dataset(args.out, options, workers=args.workers, force=args.force,
                                 progress=not args.quiet)
     counts = manifest['counts']
@@ -352,6 +352,10 @@ def build_parser() -> argparse.ArgumentParser:
                           'interaction), 2 adds pauses, varied seating and sparse rooms, 3 adds '
                           'squats and high reaches, 4 exercise (kicks, throws, jogging) '
                           f'(default {LATEST}; docs/DATASET.md)')
+    gen.add_argument('--minutes', type=float, default=0.0,
+                     help='each sequence a walk of this many minutes through its house, scripts '
+                          'chained end to start, rooms revisited (default 0: one script each; '
+                          'docs/DATASET.md)')
     gen.add_argument('--force', action='store_true', help='replace a non-empty output directory')
     gen.add_argument('--quiet', action='store_true', help='no progress bar')
     gen.set_defaults(run=_generate)

@@ -28,6 +28,7 @@ from p2r_ros.synth.navigation import Navigator
 from p2r_ros.synth.rooms import generate_room
 from p2r_ros.synth.scene import ROOM_KINDS
 from p2r_ros.synth.sequence import GenerationError, generate_sequence
+from p2r_ros.synth.walk import generate_walk
 from p2r_ros.training.data import FORMAT, FORMAT_VERSION, MANIFEST, SHARD_DIR, Sample, write_shard
 
 MAX_ROOMS_PER_HOUSE = 3  # each join uses up a door of the house; rooms have one or two
@@ -48,6 +49,7 @@ class GenerateOptions:
     max_attempts: int
     rooms_per_house: int = 1  # > 1: each "room" is that many rooms joined door to door
     behaviour: int = LATEST  # p2r_ros.synth.behaviour profile: 1 rebuilds the first datasets
+    minutes: float = 0.0  # > 0: each sequence is a walk of that many minutes (synth/walk.py)
 
     def room_of(self, sequence_id: int) -> int:
         """Index of the room a sequence is recorded in."""
@@ -56,9 +58,9 @@ class GenerateOptions:
 
 def default_options(sequences: int, rooms: int | None = None, seed: int = 0,
                     fps: float | None = None, rooms_per_house: int = 1,
-                    behaviour_version: int = LATEST) -> GenerateOptions:
+                    behaviour_version: int = LATEST, minutes: float = 0.0) -> GenerateOptions:
     """Options from config/generator.yaml, overridden by the arguments given. In a house of
-    several rooms, a sequence has up to max_targets interactions per room.
+    several rooms, a sequence (or each script of a walk) has up to max_targets interactions per room.
     """
     config = load_config('generator.yaml')
     if sequences < 1:
@@ -67,6 +69,8 @@ def default_options(sequences: int, rooms: int | None = None, seed: int = 0,
         raise ValueError(f'--rooms-per-house must be between 1 and {MAX_ROOMS_PER_HOUSE}, '
                          f'got {rooms_per_house}')
     behaviour(behaviour_version)  # a ValueError names the known versions
+    if not minutes >= 0:
+        raise ValueError(f'--minutes must be positive (or 0: no walks), got {minutes}')
     rooms = rooms if rooms is not None else math.ceil(sequences / config['sequences_per_room'])
     if not 1 <= rooms <= sequences:
         raise ValueError(f'--rooms must be between 1 and the sequence count {sequences}, got {rooms}')
@@ -79,6 +83,7 @@ def default_options(sequences: int, rooms: int | None = None, seed: int = 0,
         max_attempts=int(config['max_attempts']),
         rooms_per_house=rooms_per_house,
         behaviour=behaviour_version,
+        minutes=float(minutes),
     )
 
 
@@ -124,10 +129,12 @@ def _generate_shard(task: tuple[GenerateOptions, int, Path]) -> dict:
         room, nav = _room_and_navigator(options.seed, options.room_of(sequence_id),
                                         options.rooms_per_house, options.behaviour)
         rng = np.random.default_rng([options.seed, 2, sequence_id])
+        common = (sequence_id, room, nav, rng, options.internal_fps, options.fps,
+                  options.max_targets, options.max_attempts)
         try:
-            samples.append(generate_sequence(
-                sequence_id, room, nav, rng, options.internal_fps, options.fps,
-                options.max_targets, options.max_attempts, behaviour(options.behaviour)))
+            samples.append(generate_walk(*common, options.minutes, behaviour(options.behaviour))
+                           if options.minutes else
+                           generate_sequence(*common, behaviour(options.behaviour)))
         except GenerationError as error:
             failures.append(str(error))
     name = f'shard_{shard_index:05d}.npz'
@@ -250,6 +257,7 @@ def _manifest(options: GenerateOptions, shards: list[dict]) -> dict:
         'format_version': FORMAT_VERSION,
         'generator_version': GENERATOR_VERSION,
         'behaviour': options.behaviour,
+        **({'walk_minutes': options.minutes} if options.minutes else {}),
         'seed': options.seed,
         'fps': options.fps,
         'internal_fps': options.internal_fps,

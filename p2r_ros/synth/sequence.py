@@ -4,6 +4,7 @@ The checks here are the generator's contract with the model: a sequence that fai
 thrown away and drawn again, so every stored sequence satisfies all of them.
 """
 
+from collections.abc import Callable
 from dataclasses import replace
 
 import numpy as np
@@ -27,6 +28,7 @@ SEAT_BAND = (0.0, 0.15)  # m, sitting pelvis above the seat top
 MIN_SEATED_S = 0.5  # s, a sit must rest on the seat at least this long
 BONE_LENGTH_TOLERANCE = 1e-4  # m, spread of each bone's length over the sequence
 
+Legs = list[tuple[np.ndarray, InteractionSpec]]  # each path walked and the spec done at its end
 _FOOT_JOINTS = [JOINT_INDEX[n] for n in ('left_ankle', 'right_ankle', 'left_foot', 'right_foot')]
 _PELVIS = JOINT_INDEX['pelvis']
 
@@ -35,7 +37,7 @@ class GenerationError(RuntimeError):
     """A sequence could not be made valid within the allowed attempts."""
 
 
-def check_motion(motion: Motion, room: Room, legs: list[tuple[np.ndarray, InteractionSpec]]) -> list[str]:
+def check_motion(motion: Motion, room: Room, legs: Legs) -> list[str]:
     """Every violated physical-validity rule of a performed motion, as readable strings."""
     joints = motion.joints.astype(np.float64)
     problems = []
@@ -95,25 +97,44 @@ def generate_sequence(
 
     style: who the person is and how they behave (p2r_ros.synth.behaviour).
     """
+    return perform_checked(f'sequence {sequence_id}', sequence_id, room, rng, internal_fps, store_fps,
+                           max_attempts, style, lambda: plan_legs(room, nav, rng, max_targets, style))
+
+
+# Plans one attempt's legs from the shared generator; None when no script could be reached.
+LegPlanner = Callable[[], Legs | None]
+# Shortens a performed motion and its legs to what is kept (a walk cut to its length).
+MotionCut = Callable[[Motion, Legs], tuple[Motion, Legs]]
+
+
+def perform_checked(name: str, sequence_id: int, room: Room, rng: np.random.Generator,
+                    internal_fps: float, store_fps: float, max_attempts: int, style: Behaviour,
+                    plan: LegPlanner, cut: MotionCut | None = None) -> Sample:
+    """Plan legs, draw a body and perform them (then `cut` them, if given) until the motion passes
+    every check, at most `max_attempts` times; the sample at `store_fps`. A GenerationError names
+    what failed last.
+    """
     step = round(internal_fps / store_fps)
     if step < 1 or abs(internal_fps / step - store_fps) > 1e-9:
         raise ValueError(f'store fps {store_fps} must divide the internal {internal_fps} fps')
     problems: list[str] = []
     for _ in range(max_attempts):
-        legs = _plan_legs(room, nav, rng, max_targets, style)
+        legs = plan()
         if legs is None:
             problems = ['no reachable script']
             continue
         body = sample_body(rng)
         start_yaw = float(rng.uniform(-np.pi, np.pi))
         motion = perform(body, legs[0][0][0], start_yaw, legs, rng, fps=internal_fps, style=style)
+        if cut is not None:
+            motion, legs = cut(motion, legs)
         stored = subsample(motion, step)
         # Checked at both rates: speeds need the full rate, and a touch or a sit must survive
         # into the frames that are actually stored.
         problems = check_motion(motion, room, legs) + check_motion(stored, room, legs)
         if not problems:
-            return _to_sample(sequence_id, room, legs, stored, body.stature)
-    raise GenerationError(f'sequence {sequence_id} in room {room.room_id}: {"; ".join(problems)}')
+            return to_sample(sequence_id, room, legs, stored, body.stature)
+    raise GenerationError(f'{name} in room {room.room_id}: {"; ".join(problems)}')
 
 
 def subsample(motion: Motion, step: int) -> Motion:
@@ -123,9 +144,14 @@ def subsample(motion: Motion, step: int) -> Motion:
                   active_item=motion.active_item[::step], extras={**motion.extras, 'segments': segments})
 
 
-def _plan_legs(
+def plan_legs(
     room: Room, nav: Navigator, rng: np.random.Generator, max_targets: int, style: Behaviour,
-) -> list[tuple[np.ndarray, InteractionSpec]] | None:
+    start_xy: np.ndarray | None = None,
+) -> Legs | None:
+    """One script's legs (path, spec), walked from `start_xy` (None: a random free point, drawn
+    after the script, so a sequence's draws do not depend on whether a start was given); None
+    when the script is empty or a stand point cannot be reached.
+    """
     specs = plan_script(room, nav, rng, max_targets=max_targets,
                         cap=style.target_cap(rng))
     if style.has_pauses:
@@ -134,7 +160,7 @@ def _plan_legs(
         specs = insert_pauses(specs, room, nav, style, rng)
     if not specs:
         return None
-    position = nav.random_free_point(rng)
+    position = nav.random_free_point(rng) if start_xy is None else start_xy
     legs = []
     for spec in specs:
         path = nav.path(position, spec.stand_xy)
@@ -145,14 +171,22 @@ def _plan_legs(
     return legs
 
 
-def _to_sample(
+def to_sample(
     sequence_id: int,
     room: Room,
-    legs: list[tuple[np.ndarray, InteractionSpec]],
+    legs: Legs,
     motion: Motion,
     stature: float,
 ) -> Sample:
-    targets = [spec for _, spec in legs if spec.is_target]
+    """The stored sample of a performed motion; a target used more than once (a long walk's
+    later scripts) is listed once, with its first interaction, so the targets stay the set of
+    objects the person used: the ground truth.
+    """
+    first_use: dict[int, InteractionSpec] = {}
+    for _, spec in legs:
+        if spec.is_target:
+            first_use.setdefault(spec.item_index, spec)
+    targets = list(first_use.values())
     return Sample(
         sequence_id=sequence_id,
         room_id=room.room_id,
