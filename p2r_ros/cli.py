@@ -171,19 +171,20 @@ def _pose_file(args: argparse.Namespace, source: Path, values: dict) -> 'Traject
 def _run_pipeline(args: argparse.Namespace, source: Path, traj: 'Trajectory | None',
                   predictor: 'Predictor', values: dict) -> 'OfflineResult':
     """A bag (traj None) or a long pose file through the node's pipeline; what it skipped is said."""
-    from p2r_ros.bags.offline import process_bag, process_trajectory
+    from p2r_ros.bags.offline import DEFAULT_BATCH, process_bag, process_trajectory
 
+    batch = DEFAULT_BATCH if args.batch is None else args.batch
     if traj is None:
         result = process_bag(source, args.topic, predictor, values, out_bag=args.out_bag,
                              storage=args.storage, force=args.force, progress=not args.quiet,
-                             workers=args.workers)
+                             workers=args.workers, batch=batch)
         what = f'{result.counters["received"]} pose messages on {args.topic}'
     else:
         print(f'{source.name} spans {traj.duration_s:.0f} s, more than one {values["window_s"]:g} s '
               f'window: it runs as p2r_node runs it, a window every '
               f'{1 / values["inference_rate_hz"]:g} s of recording time; --out gets the last '
               f"window's layout and the scene map of all windows", flush=True)
-        result = process_trajectory(traj, predictor, values, progress=not args.quiet)
+        result = process_trajectory(traj, predictor, values, progress=not args.quiet, batch=batch)
         what = f'{result.counters["received"]} frames'
     counts = result.counters
     rejected = {k.removeprefix('rejected_'): v for k, v in counts.items()
@@ -456,6 +457,9 @@ def build_parser() -> argparse.ArgumentParser:
     pr.add_argument('--force', action='store_true', help='bag: replace an existing --out-bag')
     pr.add_argument('--workers', type=int, default=1,
                     help='bag: inference processes (default 1; the output is the same)')
+    pr.add_argument('--batch', type=int,
+                    help='bag or long file: windows per encoder pass (default 8; the output is the '
+                         'same up to float rounding)')
     pr.add_argument('--quiet', action='store_true', help='no progress bar')
     _add_pose_file_arguments(pr)
     pr.add_argument('--samples', type=int,

@@ -9,6 +9,11 @@ are always built, because the output bag is their subscriber. Every window also 
 map, as in the node (streaming/output.SceneOutput), and the map is in the result. A pose file
 longer than one window goes through the same pipeline, each frame arriving at its stamp
 (process_trajectory).
+
+The windows of consecutive ticks go through the model in batches (`batch` of them in one
+encoder pass, Predictor.predict_many), and are then published and written in tick order: the
+node's windows, stamps and outputs, up to float rounding, at a fraction of the per-window cost of
+a small model's many small operations (docs/BENCHMARKS.md).
 """
 
 from collections import deque
@@ -37,10 +42,13 @@ from p2r_ros.streaming.params import (
     make_window,
 )
 from p2r_ros.streaming.scene_map import SceneMap
-from p2r_ros.streaming.stream import Job, LayoutStream, PoseSource, run_job
+from p2r_ros.streaming.stream import Job, LayoutStream, PoseSource, run_jobs
 
 # Called with each tick's log time and prediction, in order, as they are published.
 LayoutCallback = Callable[[int, Prediction], None]
+
+# Windows per encoder pass by default: bench/bench_offline.py --batches measures the choice.
+DEFAULT_BATCH = 8
 
 
 @dataclass
@@ -70,14 +78,20 @@ def _start_worker(checkpoint: str, device: str) -> None:
     _worker_predictor.warm_up()
 
 
-def _run_in_worker(job: Job) -> Prediction:
-    return run_job(_worker_predictor, job)
+def _run_in_worker(jobs: list[Job]) -> list[Prediction]:
+    return run_jobs(_worker_predictor, jobs)
 
 
-def _done(prediction: Prediction) -> Future:
+def _done(predictions: list[Prediction]) -> Future:
     future: Future = Future()
-    future.set_result(prediction)
+    future.set_result(predictions)
     return future
+
+
+def _check_count(value: object, name: str) -> None:
+    """A ValueError unless value is a positive integer."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ValueError(f'{name} must be a positive integer, got {value!r}')
 
 
 def _tick_at_or_after(time_ns: int, period_ns: int) -> int:
@@ -109,13 +123,15 @@ def _frames(messages: Iterator[BagMessage], topic: str, values: Mapping[str, obj
 
 
 def process_trajectory(traj: Trajectory, predictor: Predictor, values: Mapping[str, object],
-                       progress: bool = True, on_layout: LayoutCallback | None = None) -> OfflineResult:
+                       progress: bool = True, on_layout: LayoutCallback | None = None,
+                       batch: int = DEFAULT_BATCH) -> OfflineResult:
     """Run the node's pipeline over a trajectory (a pose file), each frame arriving at its stamp:
     the sliding windows a bag of the same poses gets, for a recording longer than one window.
     """
+    _check_count(batch, 'batch')
     # A Trajectory is canonical already: SMPL-22 in REP 103, NaN where a joint is missing.
     stream = LayoutStream(predictor, PoseSource(), make_window(values), make_settings(values))
-    run = _BagRun(stream, values, None, None, 1, on_layout)
+    run = _BagRun(stream, values, None, None, 1, batch, on_layout)
     frames = ((int(stamp), None, (int(stamp), traj.frame_id, joints))
               for stamp, joints in zip(traj.timestamps_ns, traj.joints, strict=True))
     run.feed(tqdm(frames, desc='frames', unit='frame', total=len(traj), disable=not progress))
@@ -125,15 +141,16 @@ def process_trajectory(traj: Trajectory, predictor: Predictor, values: Mapping[s
 def process_bag(bag: str | Path, topic: str, predictor: Predictor, values: Mapping[str, object],
                 out_bag: str | Path | None = None, storage: str = 'mcap', force: bool = False,
                 progress: bool = True, workers: int = 1,
-                on_layout: LayoutCallback | None = None) -> OfflineResult:
+                on_layout: LayoutCallback | None = None, batch: int = DEFAULT_BATCH) -> OfflineResult:
     """Run the node's pipeline over a bag; with `out_bag`, write its topics plus the layouts there.
 
-    Windows are independent once cut, so with workers > 1 their inference runs in that many
-    processes (one torch thread each) while this one reads the bag, cuts the windows and writes
-    everything in log-time order: the same output as one process, faster on a multi-core machine.
+    `batch` windows of consecutive ticks run through the model as one batch. Windows are
+    independent once cut, so with workers > 1 the batches run in that many processes (one torch
+    thread each) while this one reads the bag, cuts the windows and writes everything in
+    log-time order: the same output as one process, faster where there are cores to spare.
     """
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise ValueError(f'workers must be a positive integer, got {workers!r}')
+    _check_count(workers, 'workers')
+    _check_count(batch, 'batch')
     if workers > 1 and 'checkpoint' not in predictor.meta:
         raise ValueError('workers > 1 need a predictor loaded from a checkpoint (Predictor.load)')
     require_topic(bag, topic, INPUT_TYPES[values['input_type']])
@@ -142,7 +159,7 @@ def process_bag(bag: str | Path, topic: str, predictor: Predictor, values: Mappi
     pool = (ProcessPoolExecutor(workers, initializer=_start_worker,
                                 initargs=(predictor.meta['checkpoint'], str(predictor.device)))
             if workers > 1 else None)
-    run = _BagRun(stream, values, writer, pool, workers, on_layout)
+    run = _BagRun(stream, values, writer, pool, workers, batch, on_layout)
     messages = tqdm(_frames(read_messages(bag), topic, values, stream), desc='messages', unit='msg',
                     disable=not progress, total=None)
     try:
@@ -157,25 +174,37 @@ def process_bag(bag: str | Path, topic: str, predictor: Predictor, values: Mappi
     return run.finished()
 
 
+class _Batch:
+    """The jobs of consecutive ticks that run as one batch, and their inference once started."""
+
+    def __init__(self) -> None:
+        self.jobs: list[Job] = []
+        self.future: Future | None = None  # None: still collecting ticks
+
+
 class _BagRun:
     """One pass over a bag: the node's timer ticks on log time, and every write in log-time order.
 
-    A tick's markers are written once its inference is done, so the bag's own messages logged after
-    the tick wait in `pending` behind it; with worker processes several ticks are in flight at once.
+    A tick's markers are written once its batch's inference is done, so the bag's own messages
+    logged after the tick wait in `pending` behind it: at most a batch of ticks collecting, plus
+    two batches per worker process in flight, which bounds the memory whatever the length.
     """
 
     def __init__(self, stream: LayoutStream, values: Mapping[str, object], writer: BagWriter | None,
-                 pool: ProcessPoolExecutor | None, workers: int,
+                 pool: ProcessPoolExecutor | None, workers: int, batch: int,
                  on_layout: LayoutCallback | None = None) -> None:
         self.stream, self.writer, self.pool, self.on_layout = stream, writer, pool, on_layout
         self.period_ns = round(1e9 / values['inference_rate_hz'])
-        self.in_flight = 2 * workers  # ticks allowed to wait for their inference before reading on
+        self.batch_size = batch
+        self.in_flight = 2 * workers  # batches allowed to wait for their inference before reading on
         self.output = LayoutOutput(self._write_markers, make_style(values), values['output_frame'])
         self.scene_output = SceneOutput(SceneMap(make_map_settings(values)), self._write_markers,
                                         make_style(values), values['output_frame'])
         self.result = OfflineResult()
-        self.pending: deque = deque()  # ('tick', at_ns, job, future) or ('raw', topic, type, data, at_ns)
+        self.pending: deque = deque()  # ('tick', at_ns, batch, index) or ('raw', topic, type, data, at_ns)
+        self.collecting: _Batch | None = None  # the batch that the next ticks' jobs join
         self.ticks_pending = 0
+        self.batches_started = 0  # started and not yet wholly written
         self._write_at_ns = 0  # log time of the markers being written
 
     def finished(self) -> OfflineResult:
@@ -189,6 +218,13 @@ class _BagRun:
     def _write_markers(self, topic: str, data: bytes) -> None:
         if self.writer is not None:
             self.writer.write_raw('/' + topic, MARKER_ARRAY_TYPE, data, self._write_at_ns)
+
+    @property
+    def showing(self) -> bool:
+        """Whether layouts are on display once every pending tick is written: the node's display
+        at this point of the bag, whose inferences are never behind.
+        """
+        return self.output.showing or self.ticks_pending > 0
 
     def feed(self, frames: Feed) -> None:
         """Every message in log-time order, with the ticks that fall between them."""
@@ -220,35 +256,52 @@ class _BagRun:
             return next_tick
         resume = _tick_at_or_after(log_time_ns, self.period_ns)
         stale_from = self.stream.stale_from_ns()
-        if not self.output.showing or stale_from is None:
+        if not self.showing or stale_from is None:
             return resume
         return min(resume, max(_tick_at_or_after(stale_from, self.period_ns), next_tick))
 
     def tick(self, at_ns: int) -> None:
         """What the node's timer does: delete a stale input's layouts, and start a due inference."""
         job = self.stream.take_job(want_samples=True, now_ns=at_ns)
-        if self.stream.input_is_stale(at_ns) and self.output.showing:
+        if self.stream.input_is_stale(at_ns) and self.showing:
             self.flush(0)  # every layout before the clear is written first
             self._write_at_ns = at_ns
             self.output.clear_stale()
         if job is not None:
-            future = self.pool.submit(_run_in_worker, job) if self.pool else _done(self.stream.run(job))
-            self.pending.append(('tick', at_ns, job, future))
+            if self.collecting is None:
+                self.collecting = _Batch()
+            self.collecting.jobs.append(job)
+            self.pending.append(('tick', at_ns, self.collecting, len(self.collecting.jobs) - 1))
             self.ticks_pending += 1
+            if len(self.collecting.jobs) == self.batch_size:
+                self._start()
             self.flush(self.in_flight)
 
+    def _start(self) -> None:
+        """Run the collecting batch: in a worker process, or here and now."""
+        batch, self.collecting = self.collecting, None
+        batch.future = (self.pool.submit(_run_in_worker, batch.jobs) if self.pool
+                        else _done(run_jobs(self.stream.predictor, batch.jobs)))
+        self.batches_started += 1
+
     def flush(self, wait_for: int) -> None:
-        """Write from the front while its inference is done; wait while more than `wait_for` ticks
-        are in flight.
+        """Write from the front while its inference is done; wait while more than `wait_for`
+        batches are in flight. With `wait_for` 0 a batch still collecting starts as it is.
         """
         while self.pending:
             kind, *item = self.pending[0]
             if kind == 'tick':
-                at_ns, job, future = item
-                if not future.done() and self.ticks_pending <= wait_for:
+                at_ns, batch, index = item
+                if batch.future is None:
+                    if wait_for:
+                        return
+                    self._start()
+                if not batch.future.done() and self.batches_started <= wait_for:
                     return
-                self._publish(at_ns, job, future.result())
+                self._publish(at_ns, batch.jobs[index], batch.future.result()[index])
                 self.ticks_pending -= 1
+                if index == len(batch.jobs) - 1:
+                    self.batches_started -= 1
             else:
                 self.writer.write_raw(*item)
             self.pending.popleft()

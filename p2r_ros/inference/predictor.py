@@ -6,6 +6,7 @@ on the boxes after. The maximum-likelihood layout and any number of sampled layo
 encoder pass; only the mixture decoders run per hypothesis.
 """
 
+from collections.abc import Sequence
 from dataclasses import asdict
 from pathlib import Path
 
@@ -115,34 +116,39 @@ class Predictor:
         """Frames the model resamples every window to."""
         return self.model.config.num_frames
 
-    def _encode(self, traj: Trajectory, floor: float | None) -> tuple[Encoding, np.ndarray]:
-        if not isinstance(traj, Trajectory):
-            raise ValueError(f'expected a Trajectory, got {type(traj).__name__}')
-        joints, mask, offset = model_input(traj.joints, traj.mask, traj.times_s, self.num_frames,
-                                           floor=floor)
+    def _encode(self, trajs: Sequence[Trajectory],
+                floors: Sequence[float | None]) -> tuple[Encoding, list[np.ndarray]]:
+        """One encoder pass over the windows stacked as a batch, and each window's offset."""
+        inputs = []
+        for traj, floor in zip(trajs, floors, strict=True):
+            if not isinstance(traj, Trajectory):
+                raise ValueError(f'expected a Trajectory, got {type(traj).__name__}')
+            inputs.append(model_input(traj.joints, traj.mask, traj.times_s, self.num_frames,
+                                      floor=floor))
+        joints, masks, offsets = zip(*inputs, strict=True)
         with torch.no_grad():
-            enc = self.network.encode(torch.from_numpy(joints)[None].to(self.device),
-                                    torch.from_numpy(mask)[None].to(self.device))
-        return enc, offset
+            enc = self.network.encode(torch.from_numpy(np.stack(joints)).to(self.device),
+                                      torch.from_numpy(np.stack(masks)).to(self.device))
+        return enc, list(offsets)
 
-    def _layouts(self, out: BoxOutputs, enc: Encoding, offset: np.ndarray, traj: Trajectory,
-                 threshold: float | None) -> list[Layout]:
-        """The layout of each batch row of `out`, every row a hypothesis of the one window."""
-        root = enc.root.expand(len(out.labels), -1, -1)
+    def _layouts(self, out: BoxOutputs, root: torch.Tensor, offsets: Sequence[np.ndarray],
+                 trajs: Sequence[Trajectory], threshold: float | None) -> list[Layout]:
+        """The layout of each batch row of `out`, row i in the model frame of offsets[i] and
+        stamped by trajs[i].
+        """
         layouts = []
-        for found in decode_boxes(out, root, self.decode_config, 'publish', threshold, self.class_sizes):
-            boxes = found.boxes.copy()
+        found = decode_boxes(out, root, self.decode_config, 'publish', threshold, self.class_sizes)
+        for detections, offset, traj in zip(found, offsets, trajs, strict=True):
+            boxes = detections.boxes.copy()
             boxes[:, :3] += offset
-            layouts.append(Layout.from_arrays(boxes, found.labels, found.scores, traj.frame_id,
-                                              int(traj.timestamps_ns[-1])))
+            layouts.append(Layout.from_arrays(boxes, detections.labels, detections.scores,
+                                              traj.frame_id, int(traj.timestamps_ns[-1])))
         return layouts
 
     def predict(self, traj: Trajectory, floor: float | None = None,
                 threshold: float | None = None) -> Layout:
         """The maximum-likelihood layout of a trajectory window."""
-        enc, offset = self._encode(traj, floor)
-        with torch.no_grad():
-            return self._layouts(self.network.decode_ml(enc), enc, offset, traj, threshold)[0]
+        return self.predict_many([traj], [floor], threshold=threshold)[0].ml
 
     def sample(self, traj: Trajectory, n: int = 10, seed: int = 0, floor: float | None = None,
                threshold: float | None = None) -> list[Layout]:
@@ -153,15 +159,41 @@ class Predictor:
                              floor: float | None = None,
                              threshold: float | None = None) -> Prediction:
         """The ML layout and n sampled layouts from one encoder pass."""
-        enc, offset = self._encode(traj, floor)
+        return self.predict_many([traj], [floor], n, seed, threshold)[0]
+
+    def predict_many(self, trajs: Sequence[Trajectory], floors: Sequence[float | None] | None = None,
+                     samples: int = 0, seed: int = 0,
+                     threshold: float | None = None) -> list[Prediction]:
+        """One Prediction per window (ML layout and `samples` sampled layouts), all the windows
+        through the encoder as one batch: a small model's per-operation overhead is then paid
+        once per batch, not once per window (docs/BENCHMARKS.md). Window i's prediction is the one
+        predict_with_samples(trajs[i], samples, seed, floors[i], threshold) gives, up to float
+        rounding: each window draws its samples from its own generator seeded with `seed`.
+        """
+        if not isinstance(samples, int) or isinstance(samples, bool) or samples < 0:
+            raise ValueError(f'samples must be a non-negative integer, got {samples!r}')
+        floors = [None] * len(trajs) if floors is None else list(floors)
+        if len(floors) != len(trajs):
+            raise ValueError(f'floors: expected one per window ({len(trajs)}), got {len(floors)}')
+        if not trajs:
+            return []
+        enc, offsets = self._encode(trajs, floors)
         with torch.no_grad():
-            ml = self._layouts(self.network.decode_ml(enc), enc, offset, traj, threshold)[0]
-            samples = []
-            if n > 0:  # the hypotheses go through decoding as one batch, n rows of the same window
-                # Only proposals that can pass the threshold are drawn (the draws are a fifth of a
-                # window's time); the others could never become boxes.
-                wanted = passing_objectness(enc.objectness_logits, enc.evidence_logits,
-                                            self.decode_config, threshold=threshold)
-                hypotheses = BoxOutputs.concat(self.network.decode_samples(enc, n, seed, wanted))
-                samples = self._layouts(hypotheses, enc, offset, traj, threshold)
-        return Prediction(ml=ml, samples=tuple(samples))
+            ml = self._layouts(self.network.decode_ml(enc), enc.root, offsets, trajs, threshold)
+            if samples == 0:
+                return [Prediction(ml=layout, samples=()) for layout in ml]
+            # Only proposals that can pass the threshold are drawn (the draws are a fifth of a
+            # window's time); the others could never become boxes.
+            wanted = passing_objectness(enc.objectness_logits, enc.evidence_logits,
+                                        self.decode_config, threshold=threshold)
+            # Hypothesis-major rows: row h * B + w is hypothesis h of window w.
+            hypotheses = BoxOutputs.concat(self.network.decode_samples(enc, samples, [seed] * len(trajs),
+                                                                       wanted))
+            predictions = []
+            for w, (layout, offset, traj) in enumerate(zip(ml, offsets, trajs, strict=True)):
+                # A window's hypotheses share its root (stride 0): one far-box test for them all.
+                root = enc.root[w:w + 1].expand(samples, -1, -1)
+                drawn = self._layouts(hypotheses.rows(slice(w, None, len(trajs))), root,
+                                      [offset] * samples, [traj] * samples, threshold)
+                predictions.append(Prediction(ml=layout, samples=tuple(drawn)))
+        return predictions

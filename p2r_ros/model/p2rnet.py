@@ -21,6 +21,7 @@ mode) uses the deterministic decoder, so that validation losses do not wobble wi
 
 import copy
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, fields
 
 import torch
@@ -75,6 +76,10 @@ class BoxOutputs:
     def concat(cls, outputs: list['BoxOutputs']) -> 'BoxOutputs':
         """Outputs stacked along the batch axis (e.g. the hypotheses of one window, to decode at once)."""
         return cls(**{f.name: torch.cat([getattr(o, f.name) for o in outputs]) for f in fields(cls)})
+
+    def rows(self, index: slice) -> 'BoxOutputs':
+        """The batch rows at `index` (e.g. one window's hypotheses out of a batch of windows)."""
+        return BoxOutputs(**{f.name: getattr(self, f.name)[index] for f in fields(self)})
 
 
 class P2RNet(PoseEncoder, Voting, Proposals, InteractionEvidence, BoxDecoders):
@@ -153,27 +158,29 @@ class P2RNet(PoseEncoder, Voting, Proposals, InteractionEvidence, BoxDecoders):
                            self.heading.train_draw(enc.heading_scores, generator),
                            enc.class_logits.argmax(-1))
 
-    def decode_samples(self, enc: Encoding, n: int, generator: torch.Generator | int,
+    def decode_samples(self, enc: Encoding, n: int,
+                       generator: torch.Generator | int | Sequence[torch.Generator | int],
                        proposals: torch.Tensor | None = None) -> list[BoxOutputs]:
         """Draw n layout hypotheses from one encoding: classes from the softmax, boxes from the
         gated mixtures (each the mean of num_draws draws).
 
-        generator: a torch.Generator or an integer seed. All n are drawn at once from one block of
-        uniform numbers, whose row i belongs to hypothesis i: the first k of n are the k a call
-        with n = k returns.
+        generator: a torch.Generator or an integer seed, or a sequence of B of them, one per batch
+        row. All n are drawn at once from one block of uniform numbers, whose row i belongs to
+        hypothesis i: the first k of n are the k a call with n = k returns. With one generator
+        per row, row b's block is the one a batch of that window alone draws from its generator,
+        so a batch of windows gets the hypotheses each window would get on its own.
         proposals: an optional (B, S) bool mask of the proposals whose boxes are wanted (those that
         can pass the objectness threshold); the others get NaN boxes. The uniform block is the
         same either way, so a wanted proposal's boxes do not depend on the mask.
         """
         if not isinstance(n, int) or isinstance(n, bool) or n < 1:
             raise ValueError(f'n must be a positive integer, got {n!r}')
-        if isinstance(generator, int) and not isinstance(generator, bool):
-            generator = torch.Generator(device=enc.root.device).manual_seed(generator)
-        if not isinstance(generator, torch.Generator):
-            raise ValueError(f'generator must be a torch.Generator or an int seed, got '
-                             f'{type(generator).__name__}')
         scores = (enc.center_scores, enc.size_scores, enc.heading_scores)
         b, s, _ = enc.center_scores.shape
+        if isinstance(generator, Sequence) and len(generator) != b:
+            raise ValueError(f'generator: expected one per batch row ({b}), got {len(generator)}')
+        generators = [_generator(g, enc.root.device)
+                      for g in (generator if isinstance(generator, Sequence) else [generator])]
         if proposals is not None and (not isinstance(proposals, torch.Tensor)
                                       or proposals.dtype != torch.bool or proposals.shape != (b, s)):
             raise ValueError(f'proposals must be a bool tensor of shape ({b}, {s}), got '
@@ -181,8 +188,9 @@ class P2RNet(PoseEncoder, Voting, Proposals, InteractionEvidence, BoxDecoders):
                              f'{tuple(getattr(proposals, "shape", ()))}')
         # One block of uniforms, hypothesis-major: hypothesis i reads row i whatever n is, so the
         # first k of n hypotheses are the k that n = k gives. Per proposal: the class, then the boxes.
-        uniforms = torch.rand((n, b, s, 1 + self.box_uniforms), generator=generator,
-                              device=enc.root.device, dtype=enc.center_scores.dtype)
+        shape = (n, b // len(generators), s, 1 + self.box_uniforms)
+        uniforms = torch.cat([torch.rand(shape, generator=g, device=enc.root.device,
+                                         dtype=enc.center_scores.dtype) for g in generators], dim=1)
         with torch.no_grad():
             cumulative = enc.class_logits.softmax(-1).cumsum(-1)  # (B, S, C)
             labels = torch.searchsorted(cumulative.expand(n, -1, -1, -1).contiguous(),
@@ -212,6 +220,16 @@ class P2RNet(PoseEncoder, Voting, Proposals, InteractionEvidence, BoxDecoders):
         """
         enc = self.encode(joints, mask)
         return enc, self.decode_train(enc) if self.training else self.decode_ml(enc)
+
+
+def _generator(generator: torch.Generator | int, device: torch.device) -> torch.Generator:
+    """A generator as given, or a fresh one on `device` seeded with an int."""
+    if isinstance(generator, int) and not isinstance(generator, bool):
+        return torch.Generator(device=device).manual_seed(generator)
+    if not isinstance(generator, torch.Generator):
+        raise ValueError(f'generator must be a torch.Generator or an int seed, got '
+                         f'{type(generator).__name__}')
+    return generator
 
 
 def fold_batch_norms(model: P2RNet) -> P2RNet:

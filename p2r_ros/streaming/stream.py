@@ -10,6 +10,7 @@ Everything that decides *what* is computed lives here, so both give the same lay
 from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from itertools import groupby
 
 import numpy as np
 
@@ -204,8 +205,17 @@ class LayoutStream:
 
 def run_job(predictor: Predictor, job: Job) -> Prediction:
     """A job's inference with a given predictor (offline workers hold their own copy)."""
-    settings = job.settings
-    if job.with_samples:
-        return predictor.predict_with_samples(job.window, settings.num_samples, settings.sample_seed,
+    return run_jobs(predictor, [job])[0]
+
+
+def run_jobs(predictor: Predictor, jobs: Sequence[Job]) -> list[Prediction]:
+    """The jobs' inferences, in order, each run of jobs with the same settings as one batch
+    (Predictor.predict_many): what each job alone gives, up to float rounding.
+    """
+    predictions: list[Prediction] = []
+    for (settings, with_samples), run in groupby(jobs, key=lambda job: (job.settings, job.with_samples)):
+        predictions += predictor.predict_many([job.window for job in run],
+                                              samples=settings.num_samples if with_samples else 0,
+                                              seed=settings.sample_seed,
                                               threshold=settings.score_threshold)
-    return Prediction(ml=predictor.predict(job.window, threshold=settings.score_threshold), samples=())
+    return predictions

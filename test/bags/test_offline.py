@@ -1,5 +1,6 @@
 """Recordings end to end: offline bag processing, replay into the live node, and bad recordings."""
 
+import array
 import json
 import os
 import signal
@@ -19,6 +20,7 @@ from p2r_ros.bags.offline import process_bag, process_trajectory
 from p2r_ros.bags.recording import read_ground_truth, write_recording
 from p2r_ros.cli import main
 from p2r_ros.core.layout import Prediction
+from p2r_ros.core.resources import share_path
 from p2r_ros.core.trajectory import Trajectory
 from p2r_ros.messages.markers import layout_from_markers, scene_from_markers
 from p2r_ros.messages.topics import GROUND_TRUTH_TOPIC, LAYOUT_TOPIC, SCENE_TOPIC
@@ -274,6 +276,50 @@ def test_worker_processes_give_the_single_process_output(tmp_path, recording, sh
         [(m.topic, m.log_time_ns, m.decode()) for m in read_messages(tmp_path / '2.mcap')]
     with pytest.raises(ValueError, match='workers'):
         process_bag(recording, POSES, shipped_predictor, values(), workers=0)
+
+
+def assert_close(a, b, tol=1e-5, where='') -> None:
+    """a == b, floats within tol: ROS messages field by field, mappings, sequences, scalars."""
+    if hasattr(a, 'get_fields_and_field_types'):
+        assert type(a) is type(b), where
+        for name in a.get_fields_and_field_types():
+            assert_close(getattr(a, name), getattr(b, name), tol, f'{where}.{name}')
+    elif isinstance(a, dict):
+        assert a.keys() == b.keys(), where
+        for key in a:
+            assert_close(a[key], b[key], tol, f'{where}[{key!r}]')
+    elif isinstance(a, list | tuple | array.array | np.ndarray):
+        assert len(a) == len(b), where
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            assert_close(x, y, tol, f'{where}[{i}]')
+    elif isinstance(a, float | np.floating):
+        assert abs(a - b) <= tol, f'{where}: {a} != {b}'
+    else:
+        assert a == b, f'{where}: {a!r} != {b!r}'
+
+
+def test_batched_windows_give_the_outputs_of_one_window_at_a_time(tmp_path, shipped_predictor):
+    """Batches of ticks through the encoder: the same layouts, bag messages and scene map, equal
+    up to float rounding (batched matrix products sum in another order), on a real recording.
+    """
+    bag = share_path('examples', 'bedroom_30hz.mcap')
+    one, by_one = run_collecting(bag, POSES, shipped_predictor, defaults(), out_bag=tmp_path / '1.mcap',
+                                 progress=False, batch=1)
+    many, by_many = run_collecting(bag, POSES, shipped_predictor, defaults(), out_bag=tmp_path / '8.mcap',
+                                   progress=False, batch=8)
+    assert [t for t, _ in by_one] == [t for t, _ in by_many] and len(by_one) > 100
+    assert_close([p.to_dict() for _, p in by_one], [p.to_dict() for _, p in by_many])
+    assert one.counters == many.counters
+    assert_close(one.map.to_dict(), many.map.to_dict())
+    written = [list(read_messages(tmp_path / name)) for name in ('1.mcap', '8.mcap')]
+    assert [(m.topic, m.log_time_ns) for m in written[0]] == [(m.topic, m.log_time_ns) for m in written[1]]
+    for a, b in zip(*written, strict=True):
+        if a.topic.startswith('/p2r/'):
+            assert_close(a.decode(), b.decode(), where=a.topic)
+        else:
+            assert a.raw == b.raw  # the recording's own messages, copied byte for byte
+    with pytest.raises(ValueError, match='batch'):
+        process_bag(bag, POSES, shipped_predictor, defaults(), batch=0)
 
 
 def test_a_silent_input_deletes_the_layouts_once_as_the_node_does(tmp_path, sample_30hz,

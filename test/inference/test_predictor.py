@@ -70,6 +70,32 @@ def test_samples_share_one_encoder_pass(predictor, demo, monkeypatch):
     assert len(prediction.samples) == 10 and len(calls) == 1
 
 
+def test_a_batch_of_windows_predicts_what_each_window_does_alone(predictor, demo):
+    """Each window draws its samples from its own generator, so the batch's samples are each
+    window's own too; the batched matrix products may round differently.
+    """
+    windows = [demo, shifted(demo, [3.0, -2.0, 0.5]),
+               Trajectory(joints=demo.joints[40:], mask=demo.mask[40:],
+                          timestamps_ns=demo.timestamps_ns[40:], frame_id='other')]
+    floors = [None, 0.4, None]
+    many = predictor.predict_many(windows, floors, samples=4, seed=3, threshold=0.0)
+    assert len(many) == 3
+    for window, floor, batched in zip(windows, floors, many, strict=True):
+        alone = predictor.predict_with_samples(window, 4, seed=3, floor=floor, threshold=0.0)
+        assert len(batched.samples) == 4 and batched.ml.frame_id == window.frame_id
+        for a, b in zip((alone.ml, *alone.samples), (batched.ml, *batched.samples), strict=True):
+            (ba, la, sa), (bb, lb, sb) = a.arrays(), b.arrays()
+            assert la.tolist() == lb.tolist() and a.stamp_ns == b.stamp_ns
+            np.testing.assert_allclose(bb, ba, atol=1e-5)
+            np.testing.assert_allclose(sb, sa, atol=1e-6)
+    assert [p.samples for p in predictor.predict_many(windows)] == [(), (), ()]
+    assert predictor.predict_many([]) == []
+    with pytest.raises(ValueError, match='floors'):
+        predictor.predict_many(windows, [0.0])
+    with pytest.raises(ValueError, match='samples'):
+        predictor.predict_many(windows, samples=-1)
+
+
 def test_missing_joints_still_predict(predictor, demo):
     joints = demo.joints.copy()
     joints[:, 20:22] = np.nan  # no wrists at all, as from a tracker that loses the hands
