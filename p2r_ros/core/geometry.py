@@ -229,6 +229,23 @@ def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return out
 
 
+def pair_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(K,) exact 3D IoU of row pairs a[k], b[k] (K, 7): box_iou's values for chosen pairs only,
+    for callers that have already narrowed N x M pairs down to a few candidates.
+    """
+    a = check_boxes(a, 'a')
+    b = check_boxes(b, 'b')
+    if len(a) != len(b):
+        raise ValueError(f'pair_iou needs as many boxes in a as in b, got {len(a)} and {len(b)}')
+    (lo_a, hi_a), (lo_b, hi_b) = _extents(a), _extents(b)
+    touching = (np.minimum(hi_a, hi_b) - np.maximum(lo_a, lo_b) > 0.0).all(axis=0)
+    live = touching & (_volumes(a) > 0.0) & (_volumes(b) > 0.0)
+    out = np.zeros(len(a))
+    if live.any():
+        out[live] = _exact_pair_iou(a[live], b[live], bev_corners(b[live]))
+    return out
+
+
 def aabb_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """(N, M) IoU of the axis-aligned hulls of rotated boxes, as the official class-agnostic NMS.
 

@@ -62,7 +62,9 @@ class Layout:
         """(N, 7) boxes, (N,) class ids and (N,) scores."""
         if not self.boxes:
             return np.zeros((0, 7)), np.zeros(0, dtype=np.int64), np.zeros(0)
-        return (np.stack([b.as_array() for b in self.boxes]),
+        # One array from the tuples, not one per box stacked: the scene map asks this of every
+        # sampled layout of every window.
+        return (np.array([(*b.center, *b.size, b.yaw) for b in self.boxes], dtype=np.float64),
                 np.array([class_index(b.label) for b in self.boxes]),
                 np.array([b.score for b in self.boxes]))
 

@@ -32,8 +32,8 @@ import numpy as np
 
 from p2r_ros.core.classes import CLASSES, class_index
 from p2r_ros.core.files import atomic_output, read_versioned_json
-from p2r_ros.core.geometry import box_iou, points_to_box_frames, wrap_angle
-from p2r_ros.core.layout import Box, Prediction
+from p2r_ros.core.geometry import pair_iou, points_to_box_frames, wrap_angle
+from p2r_ros.core.layout import Box, Layout, Prediction
 from p2r_ros.core.skeleton import JOINT_INDEX
 from p2r_ros.core.trajectory import Trajectory
 from p2r_ros.streaming.errors import MapError
@@ -176,15 +176,20 @@ class _Track:
         self.episode_start_ns: int | None = None   # when the current (or last) episode began
         self.episode_credited = False              # it has had its hit or miss
         self.passed_until_ns: int | None = None    # the last stamp of an upright crossing
+        self._row: np.ndarray | None = None        # row() until the next fuse
 
     @property
     def yaw(self) -> float:
         return math.atan2(self.yaw_sin, self.yaw_cos)
 
     def row(self) -> np.ndarray:
-        """The fused box [cx, cy, cz, l, w, h, yaw]."""
-        return np.array([*(v / self.weight for v in self.center_sum),
-                         *(v / self.weight for v in self.size_sum), self.yaw])
+        """The fused box [cx, cy, cz, l, w, h, yaw] (kept until the next fuse: every window asks
+        every object for it).
+        """
+        if self._row is None:
+            self._row = np.array([*(v / self.weight for v in self.center_sum),
+                                  *(v / self.weight for v in self.size_sum), self.yaw])
+        return self._row
 
     def fuse(self, row: np.ndarray, score: float, spread: float, stamp_ns: int) -> None:
         """Add one window's box, weighted by its score and how little the samples spread around it:
@@ -204,6 +209,7 @@ class _Track:
         self.spread_sum += weight * spread
         self.windows += 1
         self.last_seen_ns = max(self.last_seen_ns, stamp_ns)
+        self._row = None
 
     def public(self) -> MapObject:
         row = self.row()
@@ -223,36 +229,46 @@ class _Track:
 
 class _BodyPath:
     """Where the person was in a window: pelvis positions, their stamps, and how high the pelvis
-    stood over the lower foot (-inf where no foot was seen), against the person's standing height.
+    stood over the lower foot (NaN where no foot was seen), against the person's standing height.
     """
 
     def __init__(self, window: Trajectory) -> None:
         present = window.mask[:, _PELVIS]
-        joints = window.joints[present].astype(np.float64)
+        joints = window.joints[:, [_PELVIS, *_FEET]][present].astype(np.float64)  # 3 of 22 joints
         self.stamps = window.timestamps_ns[present]
-        self.pelvis = joints[:, _PELVIS]
-        feet = joints[:, _FEET, 2]
-        self.height = self.pelvis[:, 2] - np.where(np.isfinite(feet), feet, np.inf).min(axis=1)
-        known = np.isfinite(self.height)
-        self.standing_m = max(float(np.percentile(self.height[known], 95)) if known.any() else 0.0,
-                              LEAST_STANDING_PELVIS_M)
+        self.pelvis = joints[:, 0]
+        feet = joints[:, 1:, 2]
+        self.height = self.pelvis[:, 2] - np.fmin(feet[:, 0], feet[:, 1])  # NaN: no foot seen
+        known = self.height[np.isfinite(self.height)]
+        self.standing_m = max(_percentile(known, 95.0) if len(known) else 0.0, LEAST_STANDING_PELVIS_M)
 
     def near_and_inside(self, rows: np.ndarray, settings: MapSettings,
-                        frames: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """(P, N) masks: the pelvis within reach_m of each footprint, and upright (upright_share of
-        the standing height) inside the footprint shrunk by pass_margin_m; False outside `frames`.
+                        first: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """(P - first, N) masks over the frames from `first` on: the pelvis within reach_m of each
+        footprint, and upright (upright_share of the standing height) inside the footprint shrunk
+        by pass_margin_m.
         """
-        near = np.zeros((len(self.pelvis), len(rows)), bool)
-        inside = near.copy()
-        frames = np.ones(len(self.pelvis), bool) if frames is None else frames
-        if not frames.any() or not len(rows):
-            return near, inside
-        local = np.abs(points_to_box_frames(self.pelvis[frames], rows)[..., :2])
+        pelvis = self.pelvis[first:]
+        if not len(pelvis) or not len(rows):
+            empty = np.zeros((len(pelvis), len(rows)), bool)
+            return empty, empty
+        local = np.abs(points_to_box_frames(pelvis, rows)[..., :2])
         half = rows[None, :, 3:5] / 2.0
-        near[frames] = np.linalg.norm(np.maximum(local - half, 0.0), axis=-1) <= settings.reach_m
-        upright = self.height[frames] >= settings.upright_share * self.standing_m
-        inside[frames] = (local <= half - settings.pass_margin_m).all(axis=-1) & upright[:, None]
+        near = np.linalg.norm(np.maximum(local - half, 0.0), axis=-1) <= settings.reach_m
+        upright = self.height[first:] >= settings.upright_share * self.standing_m
+        inside = (local <= half - settings.pass_margin_m).all(axis=-1) & upright[:, None]
         return near, inside
+
+
+def _percentile(values: np.ndarray, q: float) -> float:
+    """np.percentile's linear-interpolation value, from a partial sort of the two order
+    statistics it needs (np.percentile's own checks cost more than the sort on every window).
+    """
+    rank = (len(values) - 1) * q / 100.0
+    low = int(math.floor(rank))
+    high = min(low + 1, len(values) - 1)
+    lower, upper = np.partition(values, (low, high))[[low, high]]
+    return float(lower + (upper - lower) * (rank - low))
 
 
 def _runs(stamps: np.ndarray, until_ns: int | None, gap_ns: int) -> list[tuple[int, int]]:
@@ -333,24 +349,31 @@ class SceneMap:
         # Known objects have seen the poses of earlier windows already: only the newer ones are
         # evidence for them (and cost nothing twice); a new object looks at its whole window.
         path = _BodyPath(window)
-        fresh = path.stamps > self.stamp_ns
+        fresh = int(np.searchsorted(path.stamps, self.stamp_ns, side='right'))
         near, inside = path.near_and_inside(known, settings, fresh)
         born = rows[[assigned[k] for k in range(len(known), len(tracks))]].reshape(-1, 7)
-        new_near, new_inside = path.near_and_inside(born, settings)
-        near, inside = np.hstack([near, new_near]), np.hstack([inside, new_inside])
+        born_near, born_inside = path.near_and_inside(born, settings)
         supported, weakened = [], []
         changed = bool(added)
-        for k, track in enumerate(tracks):
+        # Only an object with a box, the person near or inside, or an episode to close can change.
+        active = near.any(axis=0) | inside.any(axis=0) | np.array(
+            [k in assigned or (t.near_until_ns is not None and not t.episode_credited)
+             for k, t in enumerate(tracks[:len(known)])], bool).reshape(-1)
+        for k in [*np.flatnonzero(active).tolist(), *range(len(known), len(tracks))]:
+            track = tracks[k]
             before = (track.log_odds, track.near_until_ns, track.passed_until_ns, track.episode_credited)
-            is_new = track.id in added
             if k in assigned:
                 i = assigned[k]
                 track.fuse(rows[i], float(scores[i]), spreads[i], stamp)
-                if not is_new:
+                if track.id not in added:
                     supported.append(track.id)
-            self._visit(track, path.stamps[near[:, k]], stamp, k in assigned, bool(
-                k < len(seen) and seen[k]))
-            self._crossing(track, path.stamps[inside[:, k]])
+            if k < len(known):
+                stamps, near_k, inside_k = path.stamps[fresh:], near[:, k], inside[:, k]
+            else:
+                b = k - len(known)
+                stamps, near_k, inside_k = path.stamps, born_near[:, b], born_inside[:, b]
+            self._visit(track, stamps[near_k], stamp, k in assigned, bool(k < len(seen) and seen[k]))
+            self._crossing(track, stamps[inside_k])
             if track.log_odds < before[0]:
                 weakened.append(track.id)
             changed |= k in assigned or before != (track.log_odds, track.near_until_ns,
@@ -369,31 +392,59 @@ class SceneMap:
         """(N, M) which boxes may be which objects (same class; IoU at least match_iou or centres
         within match_distance_m on the floor), and those pairs best first: IoU, then distance.
         """
+        i, j, iou, distance = self._pairs(rows, labels, known, known_labels, rank=True)
+        ok = np.zeros((len(rows), len(known)), bool)
+        ok[i, j] = True
+        order = np.lexsort((distance, -np.nan_to_num(iou, nan=-1.0)))
+        return ok, [(int(i[k]), int(j[k])) for k in order]
+
+    def _pairs(self, rows: np.ndarray, labels: np.ndarray, known: np.ndarray, known_labels: np.ndarray,
+               rank: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The matching pairs (box index, known index, IoU, floor distance of the centres).
+
+        Only pairs of one class whose centres are close, or near enough for their footprints'
+        circumscribed circles to meet, can match; the exact IoU (a polygon clip each) is taken for
+        those few alone, so an update costs numpy passes over all pairs and little more. The IoU
+        is taken only where it decides the match (centres beyond match_distance_m) or, with
+        `rank`, where it orders the greedy assignment: a pair that shares neither its box nor its
+        object with another pair is assigned wherever it stands in the order. NaN elsewhere.
+        """
         if not len(rows) or not len(known):
-            return np.zeros((len(rows), len(known)), bool), []
-        iou = box_iou(rows, known)
+            empty = np.zeros(0, np.int64)
+            return empty, empty, np.zeros(0), np.zeros(0)
         distance = np.linalg.norm(rows[:, None, :2] - known[None, :, :2], axis=-1)
-        ok = (labels[:, None] == known_labels[None]) & (
-            (iou >= self.settings.match_iou) | (distance <= self.settings.match_distance_m))
-        pairs = sorted(zip(*np.nonzero(ok), strict=True), key=lambda p: (-iou[p], distance[p]))
-        return ok, [(int(i), int(j)) for i, j in pairs]
+        reach = np.hypot(rows[:, 3], rows[:, 4])[:, None] / 2 + np.hypot(known[:, 3], known[:, 4])[None] / 2
+        near = distance <= self.settings.match_distance_m
+        i, j = np.nonzero((labels[:, None] == known_labels[None]) & (near | (distance < reach)))
+        close = near[i, j]
+        exact = ~close
+        if rank:
+            exact |= np.bincount(i, minlength=len(rows))[i] > 1
+            exact |= np.bincount(j, minlength=len(known))[j] > 1
+        iou = np.full(len(i), np.nan)
+        iou[exact] = pair_iou(rows[i[exact]], known[j[exact]])
+        keep = close | (iou >= self.settings.match_iou)
+        return i[keep], j[keep], iou[keep], distance[i[keep], j[keep]]
 
     def _spreads(self, prediction: Prediction, rows: np.ndarray, labels: np.ndarray) -> list[float]:
         """Per ML box, the RMS centre distance of its nearest match in each sampled layout (a
-        sample with none counts match_distance_m); 0 without samples.
+        sample with none counts match_distance_m); 0 without samples. All samples are matched in
+        one pass over their boxes together.
         """
         if not prediction.samples or not len(rows):
             return [0.0] * len(rows)
-        far = self.settings.match_distance_m
-        squares = np.zeros(len(rows))
-        for sample in prediction.samples:
-            sample_rows, sample_labels, _ = sample.arrays()
-            ok, _ = self._candidates(rows, labels, sample_rows, sample_labels)
-            distance = np.linalg.norm(rows[:, None, :3] - sample_rows[None, :, :3], axis=-1) \
-                if len(sample_rows) else np.zeros((len(rows), 0))
-            nearest = np.where(ok, distance, np.inf).min(axis=1, initial=np.inf)
-            squares += np.where(np.isfinite(nearest), nearest, far) ** 2
-        return np.sqrt(squares / len(prediction.samples)).tolist()
+        pooled = Layout(tuple(box for sample in prediction.samples for box in sample.boxes))
+        sample_rows, sample_labels, _ = pooled.arrays()
+        owner = np.repeat(np.arange(len(prediction.samples)), [len(s.boxes) for s in prediction.samples])
+        i, j, _, _ = self._pairs(rows, labels, sample_rows, sample_labels, rank=False)
+        nearest = np.full((len(rows), len(prediction.samples)), self.settings.match_distance_m)
+        matched = np.zeros_like(nearest, bool)
+        distance = np.linalg.norm(rows[i, :3] - sample_rows[j, :3], axis=-1)
+        best = np.full_like(nearest, np.inf)
+        np.minimum.at(best, (i, owner[j]), distance)
+        matched[i, owner[j]] = True
+        nearest[matched] = best[matched]
+        return np.sqrt((nearest ** 2).mean(axis=1)).tolist()
 
     def _visit(self, track: _Track, near: np.ndarray, stamp: int, matched: bool, seen: bool) -> None:
         """The episode bookkeeping of one window: a hit, once per episode, when a box matched; a

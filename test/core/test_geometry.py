@@ -14,6 +14,7 @@ from p2r_ros.core.geometry import (
     check_iou_threshold,
     distance_to_boxes,
     nms,
+    pair_iou,
     points_in_boxes,
     points_to_box_frames,
     wrap_angle,
@@ -116,6 +117,22 @@ def test_identical_rotated_boxes_give_exactly_one():
     assert not np.isnan(iou).any()
     assert (np.diag(iou) == 1.0).all()
     assert (iou <= 1.0).all() and (iou >= 0.0).all()
+
+
+def test_pair_iou_is_the_diagonal_of_box_iou_for_any_pairs():
+    rng = np.random.default_rng(5)
+    a = np.column_stack([rng.uniform(-2, 2, (200, 2)), rng.uniform(0, 1, 200),
+                         rng.uniform(0.2, 2, (200, 3)), rng.uniform(-math.pi, math.pi, 200)])
+    b = a + np.column_stack([rng.normal(0, 0.4, (200, 3)), np.zeros((200, 3)), rng.normal(0, 0.5, 200)])
+    b[:5, 3] = 0.0  # flat boxes overlap nothing
+    expected = np.diag(box_iou(a, b))
+    got = pair_iou(a, b)
+    assert np.array_equal(got, expected)
+    assert (got[:5] == 0.0).all() and (got > 0.3).sum() > 40 and (got == 0.0).sum() > 10
+    assert pair_iou(a[:3], a[:3]).tolist() == [1.0, 1.0, 1.0]
+    assert pair_iou(np.zeros((0, 7)), np.zeros((0, 7))).shape == (0,)
+    with pytest.raises(ValueError, match='as many boxes'):
+        pair_iou(a[:2], b[:3])
 
 
 def test_touching_boxes_give_zero():
