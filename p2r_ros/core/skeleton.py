@@ -115,6 +115,12 @@ class JointLayout:
         return self.rules[JOINT_INDEX[joint]]
 
     @functools.cached_property
+    def is_canonical(self) -> bool:
+        """Whether canonical = source: W is the identity, so conversion only marks the missing."""
+        return self.weight_matrix.shape == (NUM_JOINTS, NUM_JOINTS) and \
+            bool((self.weight_matrix == np.eye(NUM_JOINTS)).all())
+
+    @functools.cached_property
     def weight_matrix(self) -> np.ndarray:
         """(22, J) read-only float64 matrix W with canonical = W @ source, one row per canonical
         joint; built once per layout, since a stream converts every frame with it.
@@ -367,6 +373,8 @@ def to_canonical(joints: np.ndarray, layout: str | JointLayout) -> tuple[np.ndar
             f'layout {lay.name!r} expects {lay.num_joints} joints per frame, got {src.shape[1]}')
     weights = lay.weight_matrix
     missing = ~np.isfinite(src).all(axis=-1)                       # (T, J)
+    if lay.is_canonical:  # SMPL-22 itself, what most streams send: PoseSource.convert 54 -> 34 us
+        return np.where(missing[..., None], np.nan, src).astype(np.float32), ~missing
     mask = (missing.astype(np.float64) @ (weights > 0).T) == 0     # (T, 22)
     canonical = np.matmul(weights, np.where(missing[..., None], 0.0, src))
     canonical[~mask] = np.nan
