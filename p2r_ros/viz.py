@@ -340,6 +340,41 @@ def render_prediction(traj: Trajectory, prediction: Prediction, out: str | Path,
         fig.savefig(tmp, format='png', dpi=110)
 
 
+def render_map(traj: Trajectory, scene_map: Layout, window: Trajectory, prediction: Prediction,
+               out: str | Path, truth: Boxes | None = None, outline: np.ndarray | None = None,
+               title: str = '') -> None:
+    """Write a PNG of a scene map over a whole recording beside the last window's layout, both
+    top-down on the same axes: what the map remembers against what one window sees.
+
+    The map's objects are drawn as ML boxes, their score the belief (as p2r/scene shows them);
+    `truth` (every object used, dashed) and the floor `outline` (P, 2) go on both sides.
+    """
+    fig = Figure(figsize=(17, 7.5))
+    panels = ((traj, Prediction(scene_map, ()), f'scene map at the end: {len(scene_map)} objects '
+               f'shown (belief), path of all {traj.duration_s / 60:.0f} min'),
+              (window, prediction, f'last window: {len(prediction.ml)} boxes (score), its '
+               f'{window.duration_s:.0f} s of path'))
+    axes, extents = [], []
+    for k, (path, shown, name) in enumerate(panels):
+        ax = fig.add_subplot(1, 2, k + 1)
+        scene = _scene(path, shown, truth, None)
+        _draw_top(fig, ax, scene)
+        if outline is not None:
+            ax.add_patch(Polygon(outline, closed=True, fill=False, edgecolor='dimgray', linewidth=1.0))
+        ax.set_title(name, fontsize=9)
+        axes.append(ax)
+        extents.append(scene.extent(_TOP_MARGIN_M))
+    lo = np.min([e[0] for e in extents], axis=0)
+    hi = np.max([e[1] for e in extents], axis=0)
+    for ax in axes:
+        ax.set(xlim=(lo[0], hi[0]), ylim=(lo[1], hi[1]))
+    fig.suptitle(title or 'filled: shown boxes; dashed: every object used; dots: the path by time',
+                 fontsize=10)
+    fig.tight_layout()
+    with atomic_output(out) as tmp:
+        fig.savefig(tmp, format='png', dpi=100)
+
+
 def _scene_data(scene: _Scene) -> dict:
     """The JSON the HTML viewer draws; millimetres are plenty and keep the file small."""
     def boxes(rows: np.ndarray, labels: list[str]) -> list[dict]:

@@ -13,7 +13,7 @@ from p2r_ros.core.classes import CLASS_COLORS, CLASS_INDEX
 from p2r_ros.core.layout import Layout, Prediction
 from p2r_ros.core.skeleton import JOINT_INDEX, NUM_JOINTS
 from p2r_ros.core.trajectory import Trajectory
-from p2r_ros.viz import render_prediction, render_prediction_html, stop_frames
+from p2r_ros.viz import render_map, render_prediction, render_prediction_html, stop_frames
 
 FPS = 30.0
 PNG_SIGNATURE = b'\x89PNG\r\n\x1a\n'
@@ -87,6 +87,22 @@ def test_png_is_written_with_both_views(tmp_path):
 
 def count_near(image, rgb, tol=0.03):
     return int((np.abs(image[..., :3] - np.array(rgb)) < tol).all(axis=-1).sum())
+
+
+def test_a_map_is_drawn_beside_the_last_window_on_the_same_axes(tmp_path):
+    traj = Trajectory.from_array(walk_stop_walk(), fps=FPS)
+    window = Trajectory(traj.joints[90:], traj.mask[90:], traj.timestamps_ns[90:])
+    # The map holds a bed the last window no longer sees: its fill is on the left panel only.
+    scene_map = layout([CHAIR, BED], ['chair', 'bed'], [0.97, 0.7])
+    out = tmp_path / 'map.png'
+    render_map(traj, scene_map, window, Prediction(ml=layout([CHAIR], ['chair'], [0.8])), out,
+               truth=TRUTH, outline=np.array([[-1.0, -1.0], [7.0, -1.0], [7.0, 4.0], [-1.0, 4.0]]))
+    width, height = png_size(out)
+    assert 1500 <= width <= 1800 and 650 <= height <= 800
+    image = matplotlib.image.imread(out)
+    filled_bed = np.clip(0.55 * np.array(CLASS_COLORS['bed']) + 0.45, 0, 1)  # alpha 0.55 on white
+    left, right = image[:, :width // 2], image[:, width // 2:]
+    assert count_near(left, filled_bed, 0.04) > 300 and count_near(right, filled_bed, 0.04) < 20
 
 
 def test_truth_boxes_are_drawn_in_their_class_colour_and_clutter_is_accepted(tmp_path):

@@ -1,0 +1,197 @@
+"""The scene map over long walks through a house, furniture-free real motion and the paper's demo.
+
+Walks (`p2r generate --minutes 20 --rooms-per-house 3 --fps 30`, docs/SCENE_MAP.md): each runs
+once through offline processing with the node's defaults and the shipped model (the windows and
+their predictions are cached in --cache, so map settings can be tried again without inference),
+then the map is rebuilt from those windows with the MapSettings defaults and `--set NAME=VALUE`
+overrides. Per walk: the final map (its shown objects, and every object ranked by belief) against
+every object used (mAP@0.25, mAP@0.5, recall@0.25), the per-window ML layouts on average against
+the objects used within each window and against all, the best window's recall, duplicates,
+and per true object the id and belief the map held after each visit (id switches on revisits).
+Real clips (no furniture): the objects the map shows at the end, per clip and per minute. The
+demo trajectory: what the map shows at the end.
+
+    OMP_NUM_THREADS=1 .venv/bin/python bench/scene_map_eval.py data/generated/houses_2026 \
+        data/generated/houses_2027 [--real ../shared/data/real_motion] [--demo] [--set miss=0.3]
+"""
+
+import argparse
+import dataclasses
+import pickle
+from pathlib import Path
+
+import numpy as np
+
+from p2r_ros.bags.offline import process_trajectory
+from p2r_ros.core.classes import CLASSES
+from p2r_ros.core.layout import Layout
+from p2r_ros.core.resources import share_path
+from p2r_ros.core.trajectory import Trajectory
+from p2r_ros.inference.inputs import load_trajectory
+from p2r_ros.inference.predictor import Predictor
+from p2r_ros.streaming.params import defaults, make_map_settings
+from p2r_ros.streaming.scene_map import MapSettings, SceneMap
+from p2r_ros.training.data import Sample, open_dataset
+from p2r_ros.training.scene_eval import (
+    RecordedWindow,
+    Truth,
+    duplicates,
+    mean_score,
+    object_arrays,
+    record_windows,
+    replay,
+    score,
+    snapshot,
+    visit_tracks,
+    window_of,
+)
+from p2r_ros.viz import render_map
+
+DEMO = 'pose2room_demo_input_joints.npy'
+
+
+def recorded(name: str, traj: Trajectory, predictor: Predictor, values: dict,
+             cache: Path) -> list[RecordedWindow]:
+    """The walk's windows and predictions, from the cache or predicted now (and cached)."""
+    path = cache / f'{name}.pkl'
+    if path.exists():
+        return pickle.loads(path.read_bytes())
+    windows, _ = record_windows(traj, predictor, values)
+    cache.mkdir(parents=True, exist_ok=True)
+    path.write_bytes(pickle.dumps(windows))
+    return windows
+
+
+def walk_report(name: str, traj: Trajectory, windows: list[RecordedWindow], truth: Truth,
+                settings: MapSettings, fps: float) -> dict:
+    """One walk's figures (printed as a row by the caller), and its final map under 'scene'."""
+    against_used, against_all, snapshots = [], [], []
+    for scene, window in replay(traj, windows, settings):
+        rows, labels, scores = window.prediction.ml.arrays()
+        used = truth.used_within(window.first, window.end)
+        if len(used):
+            against_used.append(score(rows, labels, scores, truth.boxes[used], truth.labels[used]))
+        against_all.append(score(rows, labels, scores, truth.boxes, truth.labels))
+        snapshots.append(snapshot(scene, window.end))
+    boxes, labels, beliefs, _ = object_arrays(scene.shown())
+    every = object_arrays(scene.objects())
+    tracks = visit_tracks(snapshots, truth, fps)
+    revisited = [t for t in tracks if len(t.after_visits) > 1]
+    return {
+        'name': name, 'minutes': traj.duration_s / 60, 'truth': len(truth.labels), 'windows': len(windows),
+        'map_shown': score(boxes, labels, beliefs, truth.boxes, truth.labels),
+        'map_all': score(every[0], every[1], every[2], truth.boxes, truth.labels),
+        'window_used': mean_score(against_used), 'window_all': mean_score(against_all),
+        'best_window_recall': max(s.recall25 for s in against_all),
+        'duplicates': duplicates(boxes, labels, truth),
+        'revisited': len(revisited), 'visits': sum(len(t.after_visits) for t in tracks),
+        'switches': sum(t.switches for t in tracks), 'tracks': tracks, 'scene': scene,
+    }
+
+
+def print_walks(reports: list[dict]) -> None:
+    """One markdown row per walk: the map beside the windows."""
+    print('| walk | min | used objects | map shown / all objects | map mAP@0.25 / @0.5 | map recall@0.25 '
+          '| map (all, by belief) mAP@0.25 | window mAP@0.25 / @0.5 vs used in it | window recall vs used '
+          '| window mAP@0.25 vs all | window recall vs all: mean / best | duplicates | revisited objects '
+          '(visits) | id switches |')
+    print('|' + '---|' * 14)
+    for r in reports:
+        m, a, wu, wa = r['map_shown'], r['map_all'], r['window_used'], r['window_all']
+        print(f"| {r['name']} | {r['minutes']:.1f} | {r['truth']} | {m.detections} / {a.detections} "
+              f"| {m.ap25:.3f} / {m.ap50:.3f} | {m.recall25:.2f} | {a.ap25:.3f} "
+              f"| {wu.ap25:.3f} / {wu.ap50:.3f} "
+              f"| {wu.recall25:.2f} | {wa.ap25:.3f} | {wa.recall25:.2f} / {r['best_window_recall']:.2f} "
+              f"| {r['duplicates']} | {r['revisited']} ({r['visits']}) | {r['switches']} |", flush=True)
+
+
+def print_beliefs(report: dict) -> None:
+    """Per revisited true object: class, then id:belief after each visit ('-': not on the map)."""
+    print(f"\n{report['name']}: the map on each revisited object after each visit (id:belief)")
+    for track in report['tracks']:
+        if len(track.after_visits) > 1:
+            print(f'  {CLASSES[track.label]:>10}: ' + '  '.join(
+                '-' if v is None else f'{v[0]}:{v[1]:.2f}' for v in track.after_visits))
+
+
+def draw(out: Path, sample: Sample, traj: Trajectory, last: RecordedWindow, scene: SceneMap) -> None:
+    """The walk's final map beside its last window's layout, every used object dashed."""
+    shown = Layout(tuple(dataclasses.replace(o.box, score=o.belief) for o in scene.shown()))
+    render_map(traj, shown, window_of(traj, last.first, last.end), last.prediction, out,
+               truth=(sample.target_boxes, sample.target_labels), outline=sample.room_outline,
+               title=f'{sample.room_kind}: the scene map of a {traj.duration_s / 60:.0f}-minute walk '
+                     f'beside its last window (dashed: the {len(sample.target_items)} objects used)')
+    print(f'picture written to {out}')
+
+
+def shown_at_end(traj: Trajectory, predictor: Predictor, values: dict) -> tuple[int, list[str]]:
+    """How many objects the map of the whole trajectory shows at the end, and their classes."""
+    result = process_trajectory(traj, predictor, values, progress=False)
+    shown = result.map.shown() if result.map is not None else ()
+    return result.layouts, [o.label for o in shown]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('walks', nargs='*', type=Path,
+                        help='dataset directories of walks (p2r generate --minutes)')
+    parser.add_argument('--checkpoint', default=None, help='default: the shipped weights')
+    parser.add_argument('--cache', type=Path, default=Path('/tmp/p2r_scene_eval'),
+                        help='where the walks\' windows and predictions are kept between runs')
+    parser.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
+                        help='a MapSettings field for the replay, e.g. miss=0.3 (repeatable)')
+    parser.add_argument('--beliefs', action='store_true', help='print the belief after each visit')
+    parser.add_argument('--real', type=Path, help='a directory of furniture-free real clips (.npz)')
+    parser.add_argument('--demo', action='store_true', help='the Pose2Room demo trajectory')
+    parser.add_argument('--picture', type=Path,
+                        help="a PNG of the first walk's final map beside its last window's layout")
+    args = parser.parse_args()
+    values = defaults()
+    overrides = {k: float(v) for k, v in (item.split('=', 1) for item in args.set)}
+    settings = dataclasses.replace(make_map_settings(values), **overrides)
+    predictor = Predictor.load(args.checkpoint)
+    print(f'map settings: {settings}\n')
+    reports = []
+    for directory in args.walks:
+        dataset = open_dataset(directory)
+        for index in range(len(dataset)):
+            sample = dataset[index]
+            traj = Trajectory.from_array(sample.joints, fps=sample.fps)
+            name = f'{directory.name}/{index}'
+            windows = recorded(name.replace('/', '_'), traj, predictor, values, args.cache)
+            reports.append(walk_report(name, traj, windows, Truth.of_sample(sample), settings, sample.fps))
+            if args.picture and len(reports) == 1:
+                draw(args.picture, sample, traj, windows[-1], reports[0]['scene'])
+    if reports:
+        print_walks(reports)
+        if args.beliefs:
+            for report in reports:
+                print_beliefs(report)
+    # The replayed settings apply to the live pipeline through the node's map_* values.
+    live = {**values, **{f'map_{k}': v for k, v in overrides.items()}}
+    if args.real:
+        print('\n| real clips | clips | minutes | windows | objects shown at the end | per clip '
+              '| per minute | classes |\n|---|---|---|---|---|---|---|---|')
+        clips = sorted(args.real.glob('*.npz'))
+        groups = {'long_*': [p for p in clips if p.name.startswith('long_')],
+                  'the rest': [p for p in clips if not p.name.startswith('long_')]}
+        for group, paths in groups.items():
+            minutes, layouts, labels = 0.0, 0, []
+            for path in paths:
+                traj = load_trajectory(path)
+                minutes += traj.duration_s / 60
+                count, shown = shown_at_end(traj, predictor, live)
+                layouts += count
+                labels += shown
+            print(f"| {group} | {len(paths)} | {minutes:.1f} | {layouts} | {len(labels)} "
+                  f"| {len(labels) / max(len(paths), 1):.2f} | {len(labels) / max(minutes, 1e-9):.2f} "
+                  f"| {', '.join(sorted(set(labels))) or '-'} |", flush=True)
+    if args.demo:
+        traj = load_trajectory(share_path('examples', DEMO), 'unity53', 'unity', 5.0)
+        count, shown = shown_at_end(traj, predictor, live)
+        print(f'\nPose2Room demo ({traj.duration_s:.0f} s, {count} windows): the map shows {len(shown)} '
+              f'objects: {", ".join(shown) or "none"}')
+
+if __name__ == '__main__':
+    np.set_printoptions(precision=3)
+    main()
