@@ -89,8 +89,9 @@ p2r_node:
     # times, and each episode moves the belief once
     map_revisit_s: 10.0
     # an episode this short that gave no box is walking past, no miss: the model only sees furniture that
-    # is used
-    map_dwell_s: 5.0
+    # is used, and a short use often gives no box (10 s: recall 0.57 on the house walks of
+    # docs/SCENE_MAP.md, 0.41 at 5 s)
+    map_dwell_s: 10.0
     # the footprint is shrunk by this before an upright pelvis inside it refutes the object (the box error
     # of a good box)
     map_pass_margin_m: 0.15
@@ -99,9 +100,9 @@ p2r_node:
     map_upright_share: 0.85
     # belief update of an episode with a matching box, as a probability (log-odds added)
     map_hit: 0.7
-    # belief update of an episode within reach with no box: weaker than a hit, since the model misses real
-    # objects too
-    map_miss: 0.4
+    # belief update of an episode within reach with no box: weak, since the model misses most real objects
+    # in most windows (0.45: map mAP@0.25 0.40 on the house walks of docs/SCENE_MAP.md; 0.3: 0.22)
+    map_miss: 0.45
     # belief update of an upright crossing of the footprint: strong, nobody walks through furniture; one
     # crossing refutes an object seen once
     map_pass_through: 0.05

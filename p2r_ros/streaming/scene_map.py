@@ -62,17 +62,25 @@ def _probability(log_odds: float) -> float:
 
 @dataclass(frozen=True)
 class MapSettings:
-    """How windows update the map; the node maps its map_* parameters onto this (reasons there)."""
+    """How windows update the map; the node maps its map_* parameters onto this (reasons there).
+
+    miss and dwell_s are set by bench/scene_map_eval.py on three 20-minute house walks
+    (docs/SCENE_MAP.md): the model misses most real objects in most windows (a window's layout
+    finds about a third of what was used in it), so a miss is weak evidence. At miss 0.4 after a
+    5 s stay the map showed 41 % of the used objects at mAP@0.25 0.30; at 0.45 after a 10 s stay
+    57 % at 0.40, with no duplicates and no id switches either way. Stronger misses (0.3, 0.2)
+    lost true objects faster than phantoms (recall 0.27, 0.19).
+    """
 
     match_iou: float = 0.1         # oriented IoU at which a box is the same object
     match_distance_m: float = 0.5  # or centres this close on the floor (small boxes jitter off IoU)
     reach_m: float = 1.0           # the person this close to a footprint could have used the object
     revisit_s: float = 10.0        # away this long, the next approach is a new episode
-    dwell_s: float = 5.0           # an episode this short without a box is walking past, no miss
+    dwell_s: float = 10.0          # an episode this short without a box is walking past, no miss
     pass_margin_m: float = 0.15    # footprint shrunk by this for the pass-through test (box error)
     upright_share: float = 0.85    # pelvis over the feet at this share of standing height: upright
     hit: float = 0.7               # probabilities: one supported episode
-    miss: float = 0.4              # one episode within reach with no box
+    miss: float = 0.45             # one episode within reach with no box
     pass_through: float = 0.05     # one upright crossing of the footprint
     initial: float = 0.5           # a new object's belief before its first episode counts
     delete_below: float = 0.12     # refuted and removed below this belief

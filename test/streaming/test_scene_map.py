@@ -130,9 +130,9 @@ def test_a_stay_without_a_box_weakens_and_walking_past_does_not():
     passing = scene.update(_prediction(), walk.window(walk.seconds))  # walked by, no box: no evidence
     assert passing.weakened == () and scene.objects()[0].belief == pytest.approx(_belief(0.5, 0.7))
     walk.walk((-2, 4), (2, 0.6), 6).stay((2, 0.6), 20).walk((2, 0.6), FAR, 8).stay(FAR, 15)
-    stayed = scene.update(_prediction(), walk.window(walk.seconds))  # stood beside it 20 s, no box
+    stayed = scene.update(_prediction(), walk.window(walk.seconds))  # 20 s beside it (dwell_s 10), no box
     assert stayed.weakened == (0,)
-    assert scene.objects()[0].belief == pytest.approx(_belief(0.5, 0.7, 0.4))
+    assert scene.objects()[0].belief == pytest.approx(_belief(0.5, 0.7, MapSettings().miss))
 
 
 def test_an_object_the_person_never_comes_near_again_is_kept():
