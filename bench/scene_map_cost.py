@@ -6,8 +6,9 @@ window's ML layout holding --boxes boxes on known objects with --samples sampled
 node's case after a long day. Prints the median and p90 wall time (and the median thread CPU
 time, which a busy neighbour inflates less) of SceneMap.update over --updates windows ticked 1 s
 apart (each new second of poses is fresh evidence, as in the node), and, in a second pass, the
-map's traced memory (tracemalloc) after building it and after all updates: memory that follows
-the objects, not the windows. Target: under 1 ms per window for 100 objects.
+memory traced (tracemalloc) after building the map, after half the updates and after all, with
+the last window let go: memory that follows the objects, not the windows. Target: under 1 ms
+per window for 100 objects.
 
     OMP_NUM_THREADS=1 .venv/bin/python bench/scene_map_cost.py [--objects 10 100 1000] [--updates 300]
 """
@@ -58,9 +59,10 @@ def jittered(boxes: list[Box], rng: np.random.Generator, metres: float) -> Layou
 
 
 def run(objects: int, updates: int, window_s: float, rate: float, boxes: int, samples: int,
-        traced: bool) -> tuple[np.ndarray, np.ndarray, float, float]:
+        traced: bool) -> tuple[np.ndarray, np.ndarray, list[float]]:
     """Build the map and take the windows: per update wall and thread-CPU ms, and with `traced`
-    the map's traced MiB after building and after the updates (else NaN: tracing slows numpy).
+    the traced MiB held (the map, the window and prediction let go) after building, after half
+    the updates and after all (else none: tracing slows numpy).
     """
     rng = np.random.default_rng(0)
     known = grid_boxes(objects)
@@ -68,7 +70,7 @@ def run(objects: int, updates: int, window_s: float, rate: float, boxes: int, sa
         tracemalloc.start()
     scene = SceneMap()
     scene.update(Prediction(Layout(tuple(known)), ()), walk(0.0, window_s, rate, known[:1], rng))
-    built = tracemalloc.get_traced_memory()[0] / 2**20 if traced else float('nan')
+    held = [tracemalloc.get_traced_memory()[0] / 2**20] if traced else []
     wall, cpu = [], []
     for k in range(updates):
         targets = [known[int(i)] for i in rng.choice(objects, size=min(boxes, objects), replace=False)]
@@ -79,12 +81,14 @@ def run(objects: int, updates: int, window_s: float, rate: float, boxes: int, sa
         scene.update(prediction, window)
         wall.append(time.perf_counter() - began)
         cpu.append(time.thread_time() - began_cpu)
-    after = tracemalloc.get_traced_memory()[0] / 2**20 if traced else float('nan')
+        del window, prediction
+        if traced and k + 1 in (updates // 2, updates):
+            held.append(tracemalloc.get_traced_memory()[0] / 2**20)
     if traced:
         tracemalloc.stop()
     # Every box is on a known object and no stop is within reach of another: none added or lost.
     assert len(scene) == scene.to_dict()['next_id'] == objects, f'{len(scene)} objects, not {objects}'
-    return np.array(wall) * 1e3, np.array(cpu) * 1e3, built, after
+    return np.array(wall) * 1e3, np.array(cpu) * 1e3, held
 
 
 def main() -> None:
@@ -97,13 +101,13 @@ def main() -> None:
     parser.add_argument('--samples', type=int, default=10)
     args = parser.parse_args()
     print('| objects | update wall median / p90 (ms) | thread CPU median (ms) | traced memory after '
-          f'building / after {args.updates} updates (MiB) |\n|---|---|---|---|')
+          f'building / {args.updates // 2} / {args.updates} updates (MiB) |\n|---|---|---|---|')
     for objects in args.objects:
         common = (objects, args.updates, args.window_s, args.rate, args.boxes, args.samples)
-        wall, cpu, _, _ = run(*common, traced=False)
-        _, _, built, after = run(*common, traced=True)
+        wall, cpu, _ = run(*common, traced=False)
+        _, _, held = run(*common, traced=True)
         print(f'| {objects} | {np.median(wall):.2f} / {np.percentile(wall, 90):.2f} | {np.median(cpu):.2f} '
-              f'| {built:.2f} / {after:.2f} |', flush=True)
+              f'| {" / ".join(f"{m:.3f}" for m in held)} |', flush=True)
 
 if __name__ == '__main__':
     main()

@@ -242,10 +242,9 @@ class _BodyPath:
 
     def __init__(self, window: Trajectory) -> None:
         present = window.mask[:, _PELVIS]
-        joints = window.joints[:, [_PELVIS, *_FEET]][present].astype(np.float64)  # 3 of 22 joints
         self.stamps = window.timestamps_ns[present]
-        self.pelvis = joints[:, 0]
-        feet = joints[:, 1:, 2]
+        self.pelvis = window.joints[present, _PELVIS].astype(np.float64)  # 3 of 22 joints read
+        feet = window.joints[:, _FEET, 2][present].astype(np.float64)
         self.height = self.pelvis[:, 2] - np.fmin(feet[:, 0], feet[:, 1])  # NaN: no foot seen
         known = self.height[np.isfinite(self.height)]
         self.standing_m = max(_percentile(known, 95.0) if len(known) else 0.0, LEAST_STANDING_PELVIS_M)
@@ -387,7 +386,8 @@ class SceneMap:
             changed |= k in assigned or before != (track.log_odds, track.near_until_ns,
                                                    track.passed_until_ns, track.episode_credited)
             self._tracks[track.id] = track
-        refuted = tuple(t.id for t in tracks if t.log_odds < _logit(settings.delete_below))
+        least = _logit(settings.delete_below)
+        refuted = tuple(t.id for t in tracks if t.log_odds < least)
         for track_id in refuted:
             del self._tracks[track_id]
         self.frame_id = window.frame_id if self._tracks or self.frame_id else None
@@ -403,7 +403,7 @@ class SceneMap:
         i, j, iou, distance = self._pairs(rows, labels, known, known_labels, rank=True)
         ok = np.zeros((len(rows), len(known)), bool)
         ok[i, j] = True
-        order = np.lexsort((distance, -np.nan_to_num(iou, nan=-1.0)))
+        order = np.lexsort((distance, -np.where(np.isnan(iou), -1.0, iou)))
         return ok, [(int(i[k]), int(j[k])) for k in order]
 
     def _pairs(self, rows: np.ndarray, labels: np.ndarray, known: np.ndarray, known_labels: np.ndarray,
