@@ -268,7 +268,7 @@ def decode_boxes(out: BoxOutputs, root: torch.Tensor, config: DecodeConfig,
                          f'{tuple(getattr(root, "shape", ()))}')
     center, log_size, heading = _numpy(out.center), _numpy(out.log_size), _numpy(out.heading)
     p_obj = box_objectness(out.objectness_logits, out.evidence_logits, config)
-    p_cls = _softmax(_numpy(out.class_logits))
+    class_logits = _numpy(out.class_logits)  # softmaxed below for the few kept proposals only
     labels = out.labels.detach().cpu().numpy().astype(np.int64)
     roots = _numpy(root)
     with np.errstate(over='ignore'):
@@ -297,7 +297,7 @@ def decode_boxes(out: BoxOutputs, root: torch.Tensor, config: DecodeConfig,
             cls = np.tile(np.arange(NUM_CLASSES), len(kept_slots))
             copies = np.repeat(np.arange(len(kept_slots)), NUM_CLASSES)
         slot = kept_slots[copies]
-        score = p_obj[i, slot] * p_cls[i, slot, cls]
+        score = p_obj[i, slot] * _softmax(class_logits[i, kept_slots])[copies, cls]
         order = np.argsort(-score, kind='stable')
         result.append(Detections(boxes=boxes[copies][order], labels=cls[order],
                                  scores=score[order], objectness=p_obj[i, slot][order],
