@@ -79,8 +79,9 @@ def run(objects: int, updates: int, window_s: float, rate: float, boxes: int, sa
                                 tuple(jittered(targets, rng, 0.1) for _ in range(samples)))
         began, began_cpu = time.perf_counter(), time.thread_time()
         scene.update(prediction, window)
-        wall.append(time.perf_counter() - began)
-        cpu.append(time.thread_time() - began_cpu)
+        if not traced:  # the timings would be traced too: two floats a window
+            wall.append(time.perf_counter() - began)
+            cpu.append(time.thread_time() - began_cpu)
         del window, prediction
         if traced and k + 1 in (updates // 2, updates):
             held.append(tracemalloc.get_traced_memory()[0] / 2**20)
