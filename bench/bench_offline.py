@@ -2,31 +2,36 @@
 
 Processes the bundled 30 Hz bedroom recording (128 s) with the node's default parameters and the
 shipped model, with and without sampled layouts and an output bag, and prints the real-time factor
-(recording duration / wall time) of each, at 1 and 2 torch threads, and with worker processes.
+(recording duration / wall time) and the CPU seconds of each, one window per encoder pass and
+--batch of them, at 1 and 2 torch threads, and with worker processes. The configurations take
+turns within each repeat, so the ratios within one run hold on a machine shared with other jobs.
 
     .venv/bin/python bench/bench_offline.py [--bag examples/bedroom_30hz.mcap] [--repeats 3]
-    .venv/bin/python bench/bench_offline.py --stages   # where one process's time goes, per tick
+    .venv/bin/python bench/bench_offline.py --batches 1 2 4 8 16 32   # the choice of the default
+    .venv/bin/python bench/bench_offline.py --stages [--batch 1]   # where one process's time goes
 """
 
 import argparse
 import collections
 import functools
+import os
 import tempfile
 import time
 from pathlib import Path
 
 import torch
 
-import p2r_ros.bags.offline
 import p2r_ros.inference.predictor
 import p2r_ros.streaming.output
+import p2r_ros.streaming.stream
 from p2r_ros.bags.bag import BagWriter, read_messages
-from p2r_ros.bags.offline import process_bag
+from p2r_ros.bags.offline import DEFAULT_BATCH, process_bag
 from p2r_ros.core.resources import share_path
 from p2r_ros.inference.predictor import Predictor
 from p2r_ros.messages.topics import RECORDED_POSES_TOPIC
 from p2r_ros.model import P2RNet
 from p2r_ros.streaming.params import defaults
+from p2r_ros.streaming.scene_map import SceneMap
 from p2r_ros.streaming.stream import LayoutStream
 
 
@@ -51,10 +56,12 @@ def timed_stages() -> collections.Counter:
               (p2r_ros.inference.predictor, 'decode_boxes', 'decoding and NMS (ML + samples)'),
               (p2r_ros.streaming.output, 'sample_markers', 'sample markers'),
               (p2r_ros.streaming.output, 'layout_markers', 'layout markers'),
+              (p2r_ros.streaming.output, 'scene_markers', 'scene markers'),
+              (SceneMap, 'update', 'scene map update'),
               (p2r_ros.streaming.output, 'serialize_markers', 'marker serialisation'),
               (BagWriter, 'write_raw', 'bag writing'),
               (LayoutStream, 'add', 'pose conversion and window'),
-              (p2r_ros.bags.offline, 'parse_pose_array', 'pose parsing')]
+              (p2r_ros.streaming.stream, 'parse_pose_array', 'pose parsing')]
     for owner, name, label in stages:
         inner = getattr(owner, name)
 
@@ -69,14 +76,40 @@ def timed_stages() -> collections.Counter:
     return spent
 
 
+def cpu_seconds() -> float:
+    """CPU time of this process, its threads and its finished worker processes: the work done,
+    which other jobs on the machine slow down far less than the wall time.
+    """
+    times = os.times()
+    return times.user + times.system + times.children_user + times.children_system
+
+
+def run_seconds(bag: Path, predictor: Predictor, threads: int, workers: int, batch: int,
+                samples: int, write: bool) -> tuple[float, float]:
+    """Wall and CPU seconds of one process_bag over the bag in one configuration."""
+    torch.set_num_threads(threads)
+    values = {**defaults(), 'num_samples': samples}
+    with tempfile.TemporaryDirectory() as tmp:
+        began, cpu = time.perf_counter(), cpu_seconds()
+        process_bag(bag, RECORDED_POSES_TOPIC, predictor, values, progress=False,
+                    out_bag=Path(tmp) / 'out.mcap' if write else None, workers=workers, batch=batch)
+        return time.perf_counter() - began, cpu_seconds() - cpu
+
+
 def main() -> None:
-    """Print one line per configuration: the best of --repeats runs."""
+    """Print one line per configuration: the best of --repeats runs, the configurations taking
+    turns within each repeat so that a drift of the machine's speed reaches all of them alike.
+    """
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--bag', type=Path, default=share_path('examples', 'bedroom_30hz.mcap'))
     parser.add_argument('--repeats', type=int, default=3)
-    parser.add_argument('--workers', type=int, default=2, help='worker processes of the last run')
+    parser.add_argument('--workers', type=int, default=2, help='worker processes of the pool runs')
+    parser.add_argument('--batch', type=int, default=DEFAULT_BATCH, help='windows per encoder pass '
+                        'of the batched runs (the unbatched runs take 1)')
+    parser.add_argument('--batches', type=int, nargs='+',
+                        help='instead: these batch sizes, samples and output bag, one process, one thread')
     parser.add_argument('--stages', action='store_true',
-                        help='one run of the full pipeline in one process, timed stage by stage')
+                        help='one run of the full pipeline in one process at --batch, timed stage by stage')
     args = parser.parse_args()
     span = duration_s(args.bag)
     predictor = Predictor.load()
@@ -88,29 +121,31 @@ def main() -> None:
         with tempfile.TemporaryDirectory() as tmp:
             began = time.perf_counter()
             result = process_bag(args.bag, RECORDED_POSES_TOPIC, predictor, defaults(), progress=False,
-                                 out_bag=Path(tmp) / 'out.mcap')
+                                 out_bag=Path(tmp) / 'out.mcap', batch=args.batch)
             total = time.perf_counter() - began
-        ticks = len(result.predictions)
-        print(f'{ticks} layouts in {total:.2f} s = {span / total:.1f}x real time; per tick:')
+        ticks = result.layouts
+        print(f'batch {args.batch}: {ticks} layouts in {total:.2f} s = {span / total:.1f}x real time; '
+              f'per tick:')
         for label, seconds in spent.most_common():
             print(f'  {label:34s} {1000 * seconds / ticks:5.1f} ms')
         print(f'  {"everything else":34s} {1000 * (total - sum(spent.values())) / ticks:5.1f} ms')
         return
-    configs = [(threads, 1, samples, write) for threads in (1, 2)
-               for samples, write in ((0, False), (10, False), (10, True))]
-    configs += [(1, args.workers, 10, True)]
-    for threads, workers, samples, write in configs:
-        torch.set_num_threads(threads)
-        values = {**defaults(), 'num_samples': samples}
-        best = float('inf')
-        for _ in range(args.repeats):
-            with tempfile.TemporaryDirectory() as tmp:
-                began = time.perf_counter()
-                result = process_bag(args.bag, RECORDED_POSES_TOPIC, predictor, values, progress=False,
-                                     out_bag=Path(tmp) / 'out.mcap' if write else None, workers=workers)
-                best = min(best, time.perf_counter() - began)
-        print(f'threads={threads} workers={workers} samples={samples} out_bag={write}: '
-              f'{len(result.predictions)} layouts in {best:.2f} s = {span / best:.1f}x real time', flush=True)
+    # (threads, workers, batch, samples, output bag)
+    if args.batches:
+        configs = [(1, 1, batch, 10, True) for batch in args.batches]
+    else:
+        configs = [(1, 1, batch, samples, write) for samples, write in ((0, False), (10, True))
+                   for batch in (1, args.batch)]
+        configs += [(2, 1, batch, 10, True) for batch in (1, args.batch)]
+        configs += [(1, args.workers, batch, 10, True) for batch in (1, args.batch)]
+    predictor.warm_up()
+    best = dict.fromkeys(configs, (float('inf'), float('inf')))
+    for _ in range(args.repeats):
+        for config in configs:
+            best[config] = min(best[config], run_seconds(args.bag, predictor, *config))
+    for (threads, workers, batch, samples, write), (seconds, cpu) in best.items():
+        print(f'threads={threads} workers={workers} batch={batch} samples={samples} out_bag={write}: '
+              f'{seconds:.2f} s = {span / seconds:.1f}x real time, {cpu:.2f} CPU s', flush=True)
 
 
 if __name__ == '__main__':
