@@ -3,7 +3,9 @@
 Measures, every interval (60 s): the node process's RSS and its CPU use over the interval (from
 /proc), input messages sent and taken by the node so far (its diagnostics' `received`) and the
 difference, the layouts and sampled-layout messages that arrived in the interval, and the latency
-of those layouts (receipt minus the stamp of the newest pose in their window: p50 / p95 / max).
+of those layouts (receipt minus the stamp of the newest pose in their window: p50 / p95 / max),
+and the objects in the node's scene map (its diagnostics' `map_objects`), which every window
+updates: the map's memory grows with its objects, so a looped input must leave their count flat.
 The input is bench_node.py's: a generated sequence as PoseArray, sensor-data QoS, stamped with the
 wall time at publish; it loops (the motion restarts, the stamps keep rising with wall time) and each
 send is due at start + n / rate on the monotonic clock, so the rate does not drift over the hour.
@@ -56,7 +58,7 @@ RSS_CHANGE_TARGET = 5.0   # per cent, first row after warm-up to the end
 LATENCY_P95_TARGET = 100.0  # ms, as bench_node.py's (docs/BENCHMARKS.md); reported beside the soak's own
 STOP_TIMEOUT_S = 30.0
 COLUMNS = ('min', 'RSS MiB', 'CPU %', 'sent', 'received', 'lost', 'rate Hz', 'layouts', 'sample msgs',
-           'p50 ms', 'p95 ms', 'max ms')
+           'map objects', 'p50 ms', 'p95 ms', 'max ms')
 
 
 def node_command(args: argparse.Namespace) -> list[str]:
@@ -194,6 +196,7 @@ def soak(args: argparse.Namespace, client: SoakClient, proc: subprocess.Popen, s
                      'lost': client.sent_by_report - client.received,
                      'rate_hz': round((client.sent - last_sent) / (now - last_t), 1),
                      'layouts': layouts, 'sample_msgs': samples,
+                     'map_objects': client.counters.get('map_objects'),
                      'latency_ms': percentiles(latencies, (50, 95, 100))})
         last_t, last_cpu, last_sent = now, cpu, client.sent
         on_row(rows[-1])
@@ -257,7 +260,7 @@ def print_summary(s: dict) -> None:
     print(table_line(['sample messages received', s['sample_msgs'], '', '']))
     counters = s['node_counters']
     keys = ('inferences', 'inference_errors', 'skipped_busy', 'input_lost', 'qos_incompatible',
-            'published_layouts', 'window_frames')
+            'published_layouts', 'window_frames', 'map_objects', 'map_shown')
     print('\nnode: ' + ', '.join(f'{k}={counters[k]}' for k in keys if k in counters)
           + f', exit code {s["node_exit_code"]}' + (' (killed)' if s['node_killed'] else ''))
     print('targets: ' + ', '.join(f'{name} {verdict[ok]}' for name, ok in met.items()), flush=True)
@@ -266,7 +269,8 @@ def print_summary(s: dict) -> None:
 def print_row(row: dict) -> None:
     """One interval as a table line, as it comes."""
     print(table_line([row['minutes'], row['rss_mib'], row['cpu_percent'], row['sent'], row['received'],
-                      row['lost'], row['rate_hz'], row['layouts'], row['sample_msgs'], *row['latency_ms']]),
+                      row['lost'], row['rate_hz'], row['layouts'], row['sample_msgs'], row['map_objects'],
+                      *row['latency_ms']]),
           flush=True)
 
 
