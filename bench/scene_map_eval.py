@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from p2r_ros.bags.map_replay import RecordedWindow, object_arrays, record_windows, replay, snapshot, window_of
 from p2r_ros.bags.offline import process_trajectory
 from p2r_ros.core.classes import CLASSES
 from p2r_ros.core.layout import Layout
@@ -32,19 +33,7 @@ from p2r_ros.inference.predictor import Predictor
 from p2r_ros.streaming.params import defaults, make_map_settings
 from p2r_ros.streaming.scene_map import MapSettings, SceneMap
 from p2r_ros.training.data import Sample, open_dataset
-from p2r_ros.training.scene_eval import (
-    RecordedWindow,
-    Truth,
-    duplicates,
-    mean_score,
-    object_arrays,
-    record_windows,
-    replay,
-    score,
-    snapshot,
-    visit_tracks,
-    window_of,
-)
+from p2r_ros.training.scene_eval import Truth, duplicates, mean_score, score, visit_tracks
 from p2r_ros.viz import render_map
 
 DEMO = 'pose2room_demo_input_joints.npy'

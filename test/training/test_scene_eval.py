@@ -1,16 +1,9 @@
-"""Scoring a scene map over a long recording: hand-made boxes and visits, and the replay's map."""
+"""Scoring a scene map over a long recording, on hand-made boxes and visits."""
 
 import numpy as np
 import pytest
 
-from p2r_ros.bags.bag import read_messages
 from p2r_ros.core.classes import class_index
-from p2r_ros.core.resources import share_path
-from p2r_ros.core.trajectory import Trajectory
-from p2r_ros.inference.predictor import Predictor
-from p2r_ros.messages.poses import joints_from_pose_array
-from p2r_ros.messages.topics import RECORDED_POSES_TOPIC
-from p2r_ros.streaming.params import defaults, make_map_settings
 from p2r_ros.training.scene_eval import (
     Score,
     Snapshot,
@@ -18,8 +11,6 @@ from p2r_ros.training.scene_eval import (
     duplicates,
     matched_id,
     mean_score,
-    record_windows,
-    replay,
     score,
     visit_tracks,
 )
@@ -91,20 +82,3 @@ def test_an_id_switch_is_a_true_object_under_another_id_at_its_next_visit():
     assert tracks[0].switches == 1
     assert tracks[1].after_visits == ((4, 0.7),) and tracks[1].switches == 0
     assert matched_id(snapshots[0], t, 1) is None  # nothing on the bed yet
-
-
-@pytest.fixture(scope='module')
-def house_minute():
-    messages = read_messages(share_path('examples', 'house_30hz.mcap'), [RECORDED_POSES_TOPIC])
-    joints = np.stack([joints_from_pose_array(m.decode()) for m in messages])[:30 * 40]
-    return Trajectory.from_array(joints, fps=30.0)
-
-
-def test_replaying_recorded_windows_builds_the_map_offline_processing_built(house_minute):
-    values = {**defaults(), 'num_samples': 3}
-    windows, offline_map = record_windows(house_minute, Predictor.load(None), values)
-    assert len(windows) == 31  # 10 s to 40 s at 1 Hz
-    assert windows[0].first == 0 and windows[-1].end == len(house_minute)
-    replayed = [scene.to_dict() for scene, _ in replay(house_minute, windows, make_map_settings(values))]
-    assert len(offline_map) > 0
-    assert replayed[-1] == offline_map.to_dict()
