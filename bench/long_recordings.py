@@ -3,12 +3,13 @@
 Builds bags of 10 min, 1 h and 3 h of 30 Hz poses by looping the bundled house recording (each
 loop continues on the clock; the person jumps back to the start of the walk), then runs
 `p2r predict BAG --out J --out-bag B` on each in its own process with the node's defaults (120 s
-window, 1 Hz, 10 sampled layouts, 1 torch thread). The process's RSS is read from /proc every
-second; the table gives it at a quarter, half and the end of the run and at its peak, and the
-real-time factor (recording duration / wall time). Targets: RSS independent of the length, and
+window, 1 Hz, 10 sampled layouts, 1 torch thread) and p2r predict's batches of 8 windows (or
+--batch). The process's RSS is read from /proc every second; the table gives it at a quarter,
+half and the end of the run and at its peak, and the real-time factor (recording duration / wall
+time). Targets: RSS independent of the length, and
 the real-time factor of 3 h that of 10 min.
 
-    .venv/bin/python bench/long_recordings.py [--minutes 10 60 180] [--workdir /tmp/p2r_long]
+    .venv/bin/python bench/long_recordings.py [--minutes 10 60 180] [--workdir /tmp/p2r_long] [--batch 8]
 """
 
 import argparse
@@ -46,11 +47,11 @@ def rss_mib(pid: int) -> float:
     return float('nan')
 
 
-def run(bag: Path, workdir: Path) -> tuple[float, list[float]]:
+def run(bag: Path, workdir: Path, batch: int | None) -> tuple[float, list[float]]:
     """Wall seconds of one `p2r predict` over the bag, and its RSS sampled every second."""
     out = workdir / f'{bag.stem}_out'
     command = [str(BIN / 'p2r'), 'predict', str(bag), '--out', f'{out}.json', '--out-bag',
-               f'{out}.mcap', '--force', '--quiet']
+               f'{out}.mcap', '--force', '--quiet', *([] if batch is None else ['--batch', str(batch)])]
     began = time.perf_counter()
     proc = subprocess.Popen(command, stdout=subprocess.DEVNULL)
     samples = []
@@ -71,6 +72,7 @@ def main() -> None:
     parser.add_argument('--workdir', type=Path, default=Path('/tmp/p2r_long'),
                         help='where the bags are built (kept for another run)')
     parser.add_argument('--source', type=Path, default=share_path('examples', 'house_30hz.mcap'))
+    parser.add_argument('--batch', type=int, help="p2r predict --batch (default: p2r predict's)")
     args = parser.parse_args()
     args.workdir.mkdir(parents=True, exist_ok=True)
     print('| recording | messages | RSS at 1/4, 1/2, end of the run (MiB) | peak RSS (MiB) '
@@ -79,7 +81,7 @@ def main() -> None:
         bag = args.workdir / f'loop_{minutes:g}min.mcap'
         if not bag.exists():
             write_recording(bag, looped(args.source, minutes), RATE_HZ)
-        wall, rss = run(bag, args.workdir)
+        wall, rss = run(bag, args.workdir, args.batch)
         quarters = [rss[min(int(len(rss) * f), len(rss) - 1)] for f in (0.25, 0.5, 1.0)]
         print(f'| {minutes:g} min | {int(minutes * 60 * RATE_HZ):,} | '
               f'{", ".join(f"{v:.0f}" for v in quarters)} | {max(rss):.0f} | {wall:.0f} | '
