@@ -42,7 +42,9 @@ def duration_s(bag: Path) -> float:
 
 
 def timed_stages() -> collections.Counter:
-    """Wrap the pipeline's stages in wall-clock timers; returns the Counter they add seconds to.
+    """Wrap the pipeline's stages in CPU-time timers (the stages run in this one thread, and other
+    jobs on the machine slow CPU time down less than wall time); returns the Counter they add
+    seconds to.
 
     The stages are public functions and methods that offline processing reaches by name, so the
     wrapping measures the real pipeline (cProfile would inflate its many small Python calls
@@ -67,11 +69,11 @@ def timed_stages() -> collections.Counter:
 
         @functools.wraps(inner)
         def timed(*args, _inner=inner, _label=label, **kwargs):
-            began = time.perf_counter()
+            began = time.process_time()
             try:
                 return _inner(*args, **kwargs)
             finally:
-                spent[_label] += time.perf_counter() - began
+                spent[_label] += time.process_time() - began
         setattr(owner, name, timed)
     return spent
 
@@ -96,6 +98,36 @@ def run_seconds(bag: Path, predictor: Predictor, threads: int, workers: int, bat
         return time.perf_counter() - began, cpu_seconds() - cpu
 
 
+def print_stages(bag: Path, predictor: Predictor, span: float, batch: int, repeats: int) -> None:
+    """One window per pass and `batch` of them, in turns: per tick, the CPU time of each stage of
+    the run whose CPU time was least.
+    """
+    torch.set_num_threads(1)
+    predictor.warm_up()
+    spent = timed_stages()
+    best: dict[int, tuple[float, float, collections.Counter]] = {}
+    for _ in range(repeats):
+        for size in (1, batch):
+            spent.clear()
+            with tempfile.TemporaryDirectory() as tmp:
+                began, cpu = time.perf_counter(), time.process_time()
+                result = process_bag(bag, RECORDED_POSES_TOPIC, predictor, defaults(), progress=False,
+                                     out_bag=Path(tmp) / 'out.mcap', batch=size)
+                wall, cpu = time.perf_counter() - began, time.process_time() - cpu
+            if size not in best or cpu < best[size][1]:
+                best[size] = (wall, cpu, collections.Counter(spent))
+    ticks = result.layouts
+    for size, (wall, cpu, _) in best.items():
+        print(f'batch {size}: {ticks} layouts in {wall:.2f} s = {span / wall:.1f}x real time, '
+              f'{cpu:.2f} CPU s')
+    print(f'CPU per tick, ms: {"":30s} ' + ' '.join(f'batch {size:<3d}' for size in best))
+    rows = [(label, [stages[label] for *_, stages in best.values()])
+            for label, _ in best[batch][2].most_common()]
+    rows.append(('everything else', [cpu - sum(stages.values()) for _, cpu, stages in best.values()]))
+    for label, seconds in rows:
+        print(f'  {label:46s} ' + ' '.join(f'{1000 * value / ticks:9.1f}' for value in seconds))
+
+
 def main() -> None:
     """Print one line per configuration: the best of --repeats runs, the configurations taking
     turns within each repeat so that a drift of the machine's speed reaches all of them alike.
@@ -109,26 +141,14 @@ def main() -> None:
     parser.add_argument('--batches', type=int, nargs='+',
                         help='instead: these batch sizes, samples and output bag, one process, one thread')
     parser.add_argument('--stages', action='store_true',
-                        help='one run of the full pipeline in one process at --batch, timed stage by stage')
+                        help='instead: the full pipeline in one process at 1 and --batch windows a pass, '
+                        'timed stage by stage')
     args = parser.parse_args()
     span = duration_s(args.bag)
     predictor = Predictor.load()
     print(f'{args.bag.name}: {span:.1f} s of poses')
     if args.stages:
-        torch.set_num_threads(1)
-        predictor.warm_up()
-        spent = timed_stages()
-        with tempfile.TemporaryDirectory() as tmp:
-            began = time.perf_counter()
-            result = process_bag(args.bag, RECORDED_POSES_TOPIC, predictor, defaults(), progress=False,
-                                 out_bag=Path(tmp) / 'out.mcap', batch=args.batch)
-            total = time.perf_counter() - began
-        ticks = result.layouts
-        print(f'batch {args.batch}: {ticks} layouts in {total:.2f} s = {span / total:.1f}x real time; '
-              f'per tick:')
-        for label, seconds in spent.most_common():
-            print(f'  {label:34s} {1000 * seconds / ticks:5.1f} ms')
-        print(f'  {"everything else":34s} {1000 * (total - sum(spent.values())) / ticks:5.1f} ms')
+        print_stages(args.bag, predictor, span, args.batch, args.repeats)
         return
     # (threads, workers, batch, samples, output bag)
     if args.batches:
