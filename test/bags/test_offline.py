@@ -105,12 +105,14 @@ def test_a_pose_file_gets_the_windows_its_bag_gets(recording, sample_30hz, shipp
 
 def test_replayed_bag_gives_the_live_node_the_offline_layouts(ros_context, executor, recording,
                                                              shipped_predictor):
-    _, offline = run_collecting(recording, POSES, shipped_predictor, values(num_samples=0),
+    # A low publish threshold, so that most windows of these 30 s have boxes to compare by.
+    live_settings = {**SETTINGS, 'num_samples': 0, 'score_threshold': 0.3}
+    _, offline = run_collecting(recording, POSES, shipped_predictor, values(**live_settings),
                                 progress=False)
     by_stamp = {p.ml.stamp_ns: p.ml for _, p in offline}
     node = P2RNode(shipped_predictor, context=ros_context, parameter_overrides=[
         Parameter('use_sim_time', value=True), Parameter('input_reliability', value='reliable'),
-        Parameter('input_depth', value=2000), *[Parameter(k, value=v) for k, v in SETTINGS.items()]])
+        Parameter('input_depth', value=2000), *[Parameter(k, value=v) for k, v in live_settings.items()]])
     executor.add_node(node)
     replayer = Replayer(str(recording), [POSES], rate=2.0, context=ros_context)
     probe = replayer  # the replayer node also records the layouts
