@@ -128,8 +128,9 @@ PARAMS: tuple[Param, ...] = (
           'a hundred times, and each episode moves the belief once', low=0.1, high=3600.0),
     Param('map_dwell_s', _default(MapSettings, 'dwell_s'),
           'an episode this short that gave no box is walking past, no miss: the model only sees '
-          'furniture that is used, and a short use often gives no box (10 s: recall 0.57 on the '
-          'house walks of docs/SCENE_MAP.md, 0.41 at 5 s)', low=0.0, high=3600.0),
+          'furniture that is used, and a short use often gives no box (10 s with map_miss 0.45: '
+          'recall 0.40 on the house walks of docs/SCENE_MAP.md, 0.35 at 5 s with 0.4)',
+          low=0.0, high=3600.0),
     Param('map_pass_margin_m', _default(MapSettings, 'pass_margin_m'),
           'the footprint is shrunk by this before an upright pelvis inside it refutes the object '
           '(the box error of a good box)', low=0.0, high=2.0),
@@ -141,8 +142,8 @@ PARAMS: tuple[Param, ...] = (
           low=0.501, high=0.999),
     Param('map_miss', _default(MapSettings, 'miss'),
           'belief update of an episode within reach with no box: weak, since the model misses most '
-          'real objects in most windows (0.45: map mAP@0.25 0.40 on the house walks of '
-          'docs/SCENE_MAP.md; 0.3: 0.22)', low=0.001, high=0.499),
+          'real objects in most windows (0.45: map mAP@0.25 0.30 on the house walks of '
+          'docs/SCENE_MAP.md; 0.3: 0.14)', low=0.001, high=0.499),
     Param('map_pass_through', _default(MapSettings, 'pass_through'),
           'belief update of an upright crossing of the footprint: strong, nobody walks through '
           'furniture; one crossing refutes an object seen once', low=0.001, high=0.499),

@@ -67,9 +67,9 @@ class MapSettings:
     miss and dwell_s are set by bench/scene_map_eval.py on three 20-minute house walks
     (docs/SCENE_MAP.md): the model misses most real objects in most windows (a window's layout
     finds about a third of what was used in it), so a miss is weak evidence. At miss 0.4 after a
-    5 s stay the map showed 41 % of the used objects at mAP@0.25 0.30; at 0.45 after a 10 s stay
-    57 % at 0.40, with no duplicates and no id switches either way. Stronger misses (0.3, 0.2)
-    lost true objects faster than phantoms (recall 0.27, 0.19).
+    5 s stay the map showed 35 % of the used objects at mAP@0.25 0.27; at 0.45 after a 10 s stay
+    40 % at 0.30, with no duplicates and no id switches either way. A stronger miss (0.3) lost
+    true objects faster than phantoms (recall 0.24).
     """
 
     match_iou: float = 0.1         # oriented IoU at which a box is the same object
