@@ -263,7 +263,7 @@ def _demo(args: argparse.Namespace) -> None:
         if result.last is None:
             raise ValueError(f'{bag}: too short for a layout')
         truth = read_ground_truth(bag)
-        result.last.write_json(out / f'{stem}.json')
+        result.last.write_json(out / f'{stem}.json', extra={'map': result.map.to_dict()})
         title = (f'{bag.name}: the last {result.last_window.duration_s:.0f} s window, '
                  f'{result.layouts} layouts over the recording')
         render_prediction(result.last_window, result.last, out / f'{stem}.png', title=title, truth=truth)

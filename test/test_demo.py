@@ -7,6 +7,7 @@ import numpy as np
 from p2r_ros.bags.bag import bag_topics
 from p2r_ros.bags.recording import read_ground_truth
 from p2r_ros.cli import main
+from p2r_ros.core.classes import CLASSES
 from p2r_ros.core.resources import share_path
 
 
@@ -35,5 +36,7 @@ def test_demo_writes_markers_layouts_pictures_and_the_table(tmp_path, capsys):
         assert '<html' in (out / f'{stem}.html').read_text()[:200].lower()
         layout = json.loads((out / f'{stem}.json').read_text())
         assert len(layout['samples']) == 10 and layout['classes'][0] == 'bed'
+        # The scene map of the whole recording beside the last layout, as p2r predict --out writes.
+        assert layout['map']['objects'] and {o['label'] for o in layout['map']['objects']} <= set(CLASSES)
         topics = bag_topics(out / f'{stem}.mcap')
-        assert {'/skeleton/poses', '/p2r/layout', '/p2r/layout_samples'} <= set(topics)
+        assert {'/skeleton/poses', '/p2r/layout', '/p2r/layout_samples', '/p2r/scene'} <= set(topics)
