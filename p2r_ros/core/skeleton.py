@@ -34,6 +34,26 @@ PARENTS: tuple[int, ...] = (-1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13
 # Bones as (parent, child) pairs, one per non-root joint.
 BONES: tuple[tuple[int, int], ...] = tuple((p, c) for c, p in enumerate(PARENTS) if p >= 0)
 
+# The joints that touch the floor, and the floor rule every reader of poses shares: the feet come
+# down to the 5th percentile over frames of the lowest of them (robust to a few glitched frames),
+# where the SMPL toe-base joint sits FOOT_JOINT_FLOOR_HEIGHT above the floor.
+FOOT_JOINTS: tuple[int, ...] = tuple(JOINT_INDEX[n] for n in ('left_ankle', 'right_ankle', 'left_foot',
+                                                              'right_foot'))
+FOOT_JOINT_FLOOR_HEIGHT = 0.03
+_FEET_LOW_PERCENTILE = 5.0
+
+
+def lowest_feet_height(joints: np.ndarray) -> float:
+    """How low the feet of (T, 22, 3) z-up joints come (the floor rule above, before the
+    toe-base joint's height is taken off); frames that show no foot joint are passed over, and
+    NaN means none shows one.
+    """
+    heights = joints[:, FOOT_JOINTS, 2]
+    lowest = np.where(np.isfinite(heights), heights, np.inf).min(axis=1)
+    lowest = lowest[np.isfinite(lowest)]
+    return float(np.percentile(lowest, _FEET_LOW_PERCENTILE)) if lowest.size else float('nan')
+
+
 # Tolerance on a blend's weight sum: weights written as decimals, or computed as 1 - w and w.
 _WEIGHT_SUM_TOL = 1e-9
 

@@ -8,14 +8,14 @@ callers never see the model's frame.
 
 import numpy as np
 
-from p2r_ros.core.skeleton import JOINT_INDEX, NUM_JOINTS, PARENTS, ROOT
+from p2r_ros.core.skeleton import (
+    FOOT_JOINT_FLOOR_HEIGHT,
+    NUM_JOINTS,
+    PARENTS,
+    ROOT,
+    lowest_feet_height,
+)
 from p2r_ros.inference.errors import WindowError
-
-FOOT_JOINTS = tuple(JOINT_INDEX[n] for n in ('left_ankle', 'right_ankle', 'left_foot', 'right_foot'))
-# Height of the lowest foot joint above the floor when standing: the SMPL toe-base joint sits a few
-# centimetres up. Used to turn "the lowest the feet go" into a floor height.
-FOOT_JOINT_FLOOR_HEIGHT = 0.03
-_LOW_PERCENTILE = 5.0
 
 
 def check_window(joints: np.ndarray, mask: np.ndarray, times_s: np.ndarray) -> None:
@@ -92,9 +92,8 @@ def resample_average(joints: np.ndarray, times_s: np.ndarray, num_frames: int) -
 
 
 def estimate_floor(joints: np.ndarray) -> float:
-    """Floor height from where the feet are lowest (robust to a few glitched frames)."""
-    lowest = joints[:, FOOT_JOINTS, 2].min(axis=1)
-    return float(np.percentile(lowest, _LOW_PERCENTILE) - FOOT_JOINT_FLOOR_HEIGHT)
+    """Floor height from where the feet are lowest (core/skeleton.py's floor rule)."""
+    return lowest_feet_height(joints) - FOOT_JOINT_FLOOR_HEIGHT
 
 
 def window_offset(joints: np.ndarray, floor: float | None = None) -> np.ndarray:

@@ -11,7 +11,7 @@ import numpy as np
 
 from p2r_ros.core.actions import ACTION_INDEX
 from p2r_ros.core.geometry import distance_to_boxes, points_to_box_frames
-from p2r_ros.core.skeleton import JOINT_INDEX, bone_lengths
+from p2r_ros.core.skeleton import FOOT_JOINTS, JOINT_INDEX, bone_lengths
 from p2r_ros.synth.behaviour import VIRTUALHOME, Behaviour
 from p2r_ros.synth.body import sample_body
 from p2r_ros.synth.motion import perform
@@ -29,7 +29,6 @@ MIN_SEATED_S = 0.5  # s, a sit must rest on the seat at least this long
 BONE_LENGTH_TOLERANCE = 1e-4  # m, spread of each bone's length over the sequence
 
 Legs = list[tuple[np.ndarray, InteractionSpec]]  # each path walked and the spec done at its end
-_FOOT_JOINTS = [JOINT_INDEX[n] for n in ('left_ankle', 'right_ankle', 'left_foot', 'right_foot')]
 _PELVIS = JOINT_INDEX['pelvis']
 
 
@@ -45,7 +44,7 @@ def check_motion(motion: Motion, room: Room, legs: Legs) -> list[str]:
     spread = lengths.max(axis=0) - lengths.min(axis=0)
     if spread.max() > BONE_LENGTH_TOLERANCE:
         problems.append(f'bone lengths vary by {spread.max():.2e} m')
-    lowest = joints[:, _FOOT_JOINTS, 2].min()
+    lowest = joints[:, FOOT_JOINTS, 2].min()
     if lowest < -MAX_FLOOR_PENETRATION:
         problems.append(f'feet {-lowest:.3f} m below the floor')
     speed = np.linalg.norm(np.diff(joints, axis=0), axis=-1).max(initial=0.0) * motion.fps

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from p2r_ros.core.mocap.errors import MocapError
-from p2r_ros.core.skeleton import JOINT_INDEX
+from p2r_ros.core.skeleton import FOOT_JOINT_FLOOR_HEIGHT, JOINT_INDEX, lowest_feet_height
 
 # Metres per file unit. 'cmu' is the CMU database's ASF length unit (1/0.45 inch), which the
 # widely used BVH conversions of it keep.
@@ -31,11 +31,6 @@ FLOORS = ('auto', 'file', 'feet')
 # to a very tall adult; auto detection picks the plausible unit nearest a typical adult's.
 _TYPICAL_BODY_M = 1.45
 _PLAUSIBLE_BODY_M = (0.7, 2.2)
-# The floor rule of inference/preprocess.py and of the bundled clips: where the feet are lowest
-# (5th percentile over frames of the lowest ankle or toe joint), the toe-base joint 3 cm up.
-_FOOT_JOINTS = tuple(JOINT_INDEX[n] for n in ('left_ankle', 'right_ankle', 'left_foot', 'right_foot'))
-_LOW_PERCENTILE = 5.0
-FOOT_JOINT_HEIGHT_M = 0.03
 # 'auto' keeps the file's own zero as the floor when the feet come this close to it (metres).
 _FILE_FLOOR_BAND_M = (-0.05, 0.12)
 # A direction detected from the body must be this clear to be trusted. Up: the spread over
@@ -189,13 +184,10 @@ def floor_height(joints: np.ndarray, floor: str, source: str) -> tuple[float, st
         raise MocapError(f'unknown floor {floor!r}; known: {", ".join(FLOORS)}')
     if floor == 'file':
         return 0.0, 'file'
-    heights = joints[:, _FOOT_JOINTS, 2]
-    lowest = np.where(np.isfinite(heights), heights, np.inf).min(axis=1)
-    lowest = lowest[np.isfinite(lowest)]
-    if not lowest.size:
+    feet = lowest_feet_height(joints)
+    if np.isnan(feet):
         raise MocapError(f'{source}: no frame shows the feet, so the floor cannot be found: pass '
                          f'floor="file"')
-    feet = float(np.percentile(lowest, _LOW_PERCENTILE))
     if floor == 'auto' and _FILE_FLOOR_BAND_M[0] <= feet <= _FILE_FLOOR_BAND_M[1]:
         return 0.0, 'file'
-    return feet - FOOT_JOINT_HEIGHT_M, 'feet'
+    return feet - FOOT_JOINT_FLOOR_HEIGHT, 'feet'
