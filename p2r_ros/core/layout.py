@@ -26,6 +26,13 @@ class Box:
         """The box as a geometry row [cx, cy, cz, l, w, h, yaw]."""
         return np.array([*self.center, *self.size, self.yaw])
 
+    @classmethod
+    def from_row(cls, label: str, score: float, row: np.ndarray) -> 'Box':
+        """The box of a geometry row [cx, cy, cz, l, w, h, yaw] (as_array's inverse)."""
+        values = row.tolist()
+        return cls(label=label, score=score, center=tuple(values[:3]), size=tuple(values[3:6]),
+                   yaw=float(values[6]))
+
     def to_dict(self) -> dict:
         """The JSON form of docs/ARCHITECTURE.md §4.3."""
         return {'label': self.label, 'score': round(self.score, 6),

@@ -186,6 +186,19 @@ def _cube_row(cube: Marker) -> np.ndarray:
     return np.array([p.x, p.y, p.z, s.x, s.y, s.z, _yaw_of(cube)], dtype=float)
 
 
+def _box_markers(box: Box, row: np.ndarray, edges: np.ndarray, places: tuple[tuple[str, int], ...],
+                 style: MarkerStyle) -> list[MarkerRecord]:
+    """A box's CUBE, LINE_LIST and TEXT ("<class> <score>", which _label_and_score reads back),
+    at the (namespace, id) of each in `places`.
+    """
+    (box_ns, box_id), (edges_ns, edges_id), (label_ns, label_id) = places
+    rgb = CLASS_COLORS[box.label]
+    return [_cube(box_ns, box_id, row, _color(rgb, style.box_alpha), style),
+            _line_list(edges_ns, edges_id, edges, _color(rgb, 1.0), style),
+            _text(label_ns, label_id, f'{box.label} {box.score:.2f}', _label_position(row, style),
+                  _color(rgb, 1.0), style)]
+
+
 def layout_markers(layout: Layout, style: MarkerStyle) -> list[MarkerRecord]:
     """CUBE, LINE_LIST and TEXT markers per box slot (docs/ARCHITECTURE.md §4.4)."""
     _check_style(style)
@@ -195,11 +208,8 @@ def layout_markers(layout: Layout, style: MarkerStyle) -> list[MarkerRecord]:
     edges = _edge_segments(rows)
     markers = []
     for slot, (box, row) in enumerate(zip(layout.boxes, rows, strict=True)):
-        rgb = CLASS_COLORS[box.label]
-        markers.append(_cube(ML_BOX_NS, slot, row, _color(rgb, style.box_alpha), style))
-        markers.append(_line_list(ML_EDGES_NS, slot, edges[slot], _color(rgb, 1.0), style))
-        markers.append(_text(ML_LABEL_NS, slot, f'{box.label} {box.score:.2f}',
-                             _label_position(row, style), _color(rgb, 1.0), style))
+        markers += _box_markers(box, row, edges[slot],
+                                ((ML_BOX_NS, slot), (ML_EDGES_NS, slot), (ML_LABEL_NS, slot)), style)
     return markers
 
 
@@ -220,11 +230,9 @@ def scene_markers(objects: Mapping[int, Box], style: MarkerStyle) -> list[Marker
     for k, (object_id, box, row) in enumerate(zip(ids, layout.boxes, rows, strict=True)):
         if isinstance(object_id, bool) or not isinstance(object_id, int) or object_id < 0:
             raise ValueError(f'object ids must be non-negative integers, got {object_id!r}')
-        ns, rgb = f'{SCENE_NS_PREFIX}{object_id}', CLASS_COLORS[box.label]
-        markers.append(_cube(ns, SCENE_BOX_ID, row, _color(rgb, style.box_alpha), style))
-        markers.append(_line_list(ns, SCENE_EDGES_ID, edges[k], _color(rgb, 1.0), style))
-        markers.append(_text(ns, SCENE_LABEL_ID, f'{box.label} {box.score:.2f}', _label_position(row, style),
-                             _color(rgb, 1.0), style))
+        ns = f'{SCENE_NS_PREFIX}{object_id}'
+        markers += _box_markers(box, row, edges[k],
+                                ((ns, SCENE_BOX_ID), (ns, SCENE_EDGES_ID), (ns, SCENE_LABEL_ID)), style)
     return markers
 
 
@@ -328,11 +336,6 @@ def _yaw_of(marker: Marker) -> float:
     return float(wrap_angle(2.0 * np.arctan2(q.z, q.w)))
 
 
-def _box_of(label: str, score: float, row: np.ndarray) -> Box:
-    return Box(label=label, score=score, center=tuple(row[:3].tolist()), size=tuple(row[3:6].tolist()),
-               yaw=float(row[6]))
-
-
 def _label_and_score(marker: Marker) -> tuple[str, float]:
     label, _, score = marker.text.rpartition(' ')
     try:
@@ -381,7 +384,7 @@ def layout_from_markers(msg: MarkerArray, ns_box: str = ML_BOX_NS, ns_label: str
     for slot in sorted(cubes):
         cube = cubes[slot]
         label, score = _label_and_score(texts[slot])
-        boxes.append(_box_of(label, score, _cube_row(cube)))
+        boxes.append(Box.from_row(label, score, _cube_row(cube)))
     return Layout(tuple(boxes), frame_id=frame_id, stamp_ns=stamp_ns)
 
 
@@ -406,7 +409,7 @@ def scene_from_markers(msg: MarkerArray) -> dict[int, Box]:
                          'differ')
     objects = {}
     for object_id in sorted(cubes):
-        objects[object_id] = _box_of(*_label_and_score(texts[object_id]), _cube_row(cubes[object_id]))
+        objects[object_id] = Box.from_row(*_label_and_score(texts[object_id]), _cube_row(cubes[object_id]))
     return objects
 
 

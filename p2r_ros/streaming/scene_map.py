@@ -91,9 +91,7 @@ class MapSettings:
         for name in ('match_iou', 'match_distance_m', 'reach_m', 'revisit_s', 'dwell_s',
                      'pass_margin_m', 'upright_share', 'hit', 'miss', 'pass_through', 'initial',
                      'delete_below', 'publish_above', 'max_belief'):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-                raise ValueError(f'map setting {name} must be a finite number, got {value!r}')
+            _finite(getattr(self, name), f'map setting {name}')
         if not 0.0 < self.match_iou <= 1.0:
             raise ValueError(f'match_iou must be in (0, 1], got {self.match_iou}')
         for name in ('match_distance_m', 'reach_m', 'dwell_s', 'pass_margin_m'):
@@ -221,8 +219,7 @@ class _Track:
 
     def public(self) -> MapObject:
         row = self.row()
-        box = Box(self.label, self.score_sum / self.windows, tuple(row[:3].tolist()),
-                  tuple(row[3:6].tolist()), float(wrap_angle(row[6])))
+        box = Box.from_row(self.label, self.score_sum / self.windows, np.append(row[:6], wrap_angle(row[6])))
         return MapObject(self.id, self.label, box, _probability(self.log_odds), self.first_seen_ns,
                          self.last_seen_ns, self.windows, self.episodes, self.spread_sum / self.weight)
 
