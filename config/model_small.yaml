@@ -57,6 +57,8 @@ decode:
   size_templates: 3         # typical sizes per class, k-means of the training targets' log sizes
   size_prior: 0.85          # a box's log size: 0.85 the nearest of its class's, 0.15 its own
   floor_gap: 1.0            # m: a floor-class box with its bottom this near the floor stands on it
+  free_path: true           # drop a non-seat box whose footprint the upright root path crosses
+  free_path_margin: 0.1     # m: ...the footprint shrunk by this on every side
   interaction_gate: true    # a box's score is objectness x the evidence of an interaction
   objectness_scale: 1.0     # calibration: objectness = sigmoid(scale * logit(p) + shift),
   objectness_shift: 0.0     # fitted on validation by `p2r calibrate` (1, 0: the network's own)

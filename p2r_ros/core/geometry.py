@@ -128,6 +128,27 @@ def distance_to_boxes(points: np.ndarray, boxes: np.ndarray) -> np.ndarray:
     return np.linalg.norm(outside, axis=-1)
 
 
+def path_crosses_footprints(path: np.ndarray, boxes: np.ndarray,
+                            walked: np.ndarray | None = None) -> np.ndarray:
+    """(N,) mask: the polyline through the points of path (T, 3) passes over box n's footprint
+    (its bird's-eye rectangle; heights play no part).
+
+    walked (T,) bool keeps only the pieces of the path between consecutive points that are both
+    True (and a True point on its own); None keeps it all. A path of one point stays there.
+    """
+    p = check_points(path, 'path')
+    b = check_boxes(boxes)
+    keep = np.ones(len(p), dtype=bool) if walked is None else np.asarray(walked, dtype=bool)
+    if keep.shape != (len(p),):
+        raise ValueError(f'walked must have shape ({len(p)},), got {keep.shape}')
+    if not len(b) or not keep.any():
+        return np.zeros(len(b), dtype=bool)
+    edges = np.flatnonzero(np.diff(np.r_[0, keep.astype(np.int8), 0]))
+    pieces = [p[start:stop, :2] for start, stop in zip(edges[::2], edges[1::2], strict=True)]
+    lines = [shapely.linestrings(xy) if len(xy) > 1 else shapely.points(xy[0]) for xy in pieces]
+    return shapely.intersects(shapely.geometrycollections(lines), shapely.polygons(bev_corners(b)))
+
+
 def check_iou_threshold(value: float, name: str = 'iou_threshold') -> float:
     """An IoU threshold as a float in [0, 1]; anything else is a caller's mistake worth naming."""
     try:

@@ -8,7 +8,11 @@ box test instead of a Delaunay hull); then class-agnostic NMS on the boxes' axis
 is fitted to its class: its log size moves by the weight size_prior towards the nearest of the
 class's typical training sizes (with_class_sizes), and a box of a floor-standing class
 (p2r_ros.core.classes.FLOOR_CLASSES) whose bottom is within floor_gap of the floor (z = 0, where
-preprocessing put it) is set down on it, keeping its height (set_on_floor).
+preprocessing put it) is set down on it, keeping its height (set_on_floor). Last, with free_path,
+a box of a class nobody sits or lies on (p2r_ros.core.classes.SEAT_CLASSES are the others) is
+dropped when the root path at standing height passes over its footprint shrunk by
+free_path_margin (off_the_path): where the upright pelvis went, no cabinet or stove stands,
+whereas a seat has the pelvis over it by its nature.
 
 Thresholding before NMS instead of after (the official order) gives the same survivors and is
 cheaper: greedy NMS visits boxes by falling objectness, so a box is only ever suppressed by
@@ -27,13 +31,23 @@ from typing import ClassVar
 import numpy as np
 import torch
 
-from p2r_ros.core.classes import CLASS_INDEX, CLASSES, FLOOR_CLASSES, NUM_CLASSES
-from p2r_ros.core.geometry import boxes_near_points, check_iou_threshold, nms, wrap_angle
+from p2r_ros.core.classes import CLASS_INDEX, CLASSES, FLOOR_CLASSES, NUM_CLASSES, SEAT_CLASSES
+from p2r_ros.core.geometry import (
+    boxes_near_points,
+    check_iou_threshold,
+    nms,
+    path_crosses_footprints,
+    wrap_angle,
+)
 from p2r_ros.model.config import PresetSection
 from p2r_ros.model.p2rnet import BoxOutputs
 
 MODES: tuple[str, ...] = ('publish', 'evaluate')
 _ON_FLOOR = np.array([name in FLOOR_CLASSES for name in CLASSES])
+_SEATS = np.array([name in SEAT_CLASSES for name in CLASSES])
+# m above the floor: a pelvis this high stands or walks; stooping to a cabinet or kneeling at an
+# oven it drops below, closer to the object than a standing person comes.
+UPRIGHT_PELVIS_HEIGHT = 0.7
 
 
 @dataclass(frozen=True)
@@ -49,6 +63,8 @@ class DecodeConfig(PresetSection):
     size_templates: int  # typical sizes per class that training records (class_sizes)
     size_prior: float  # weight of the nearest of them in a box's log size, in [0, 1]
     floor_gap: float  # m, set_on_floor's reach; 0 leaves every box where the network put it
+    free_path: bool  # drop a non-seat box whose footprint the upright root path crosses (off_the_path)
+    free_path_margin: float  # m the footprint shrinks by on every side for that test
     interaction_gate: bool  # objectness times the proposal's interaction evidence (evidence.py)
     objectness_scale: float  # calibration of the (gated) objectness: sigmoid(scale * logit + shift)
     objectness_shift: float
@@ -62,7 +78,7 @@ class DecodeConfig(PresetSection):
                              f'{self.max_size}')
         if self.size_templates < 1:
             raise ValueError(f'size_templates must be >= 1, got {self.size_templates}')
-        for name in ('root_margin', 'floor_gap'):
+        for name in ('root_margin', 'floor_gap', 'free_path_margin'):
             if getattr(self, name) < 0.0:
                 raise ValueError(f'{name} must be >= 0, got {getattr(self, name)}')
         check_iou_threshold(self.nms_iou, 'nms_iou')
@@ -93,6 +109,11 @@ class Detections:
     def __len__(self) -> int:
         """Number of boxes."""
         return len(self.boxes)
+
+    def rows(self, keep: np.ndarray) -> 'Detections':
+        """The boxes where the mask keep (N,) is True, in their order."""
+        return Detections(boxes=self.boxes[keep], labels=self.labels[keep], scores=self.scores[keep],
+                          objectness=self.objectness[keep], slots=self.slots[keep])
 
     @property
     def label_names(self) -> list[str]:
@@ -310,4 +331,30 @@ def decode_boxes(out: BoxOutputs, root: torch.Tensor, config: DecodeConfig,
                                            sizes, config.size_prior), labels_all, config.floor_gap)
     for d, boxes in zip(result, np.split(fitted, np.cumsum([len(d) for d in result])[:-1]), strict=True):
         d.boxes = boxes
-    return result
+    if not config.free_path:
+        return result
+    return [d.rows(off_the_path(d.boxes, d.labels, roots[0 if shared_root else i],
+                                config.free_path_margin)) for i, d in enumerate(result)]
+
+
+def off_the_path(boxes: np.ndarray, labels: np.ndarray, root: np.ndarray,
+                 margin: float) -> np.ndarray:
+    """(N,) mask of the boxes (N, 7) of labels (N,) that the root path (T, 3, floor at z = 0)
+    leaves possible: every seat-class box, and the others whose footprint, shrunk by `margin` on
+    every side, the path does not cross while the pelvis is at least UPRIGHT_PELVIS_HEIGHT up.
+
+    A standing or walking person's pelvis never passes over a cabinet, a desk or a stove: the
+    space it went through is free. Phantoms on real motion that uses no furniture (putting things
+    on the floor, a jog round the spot) are often of such a class and on the person's own path;
+    the generator's true boxes are not on it (the navigation walks round them). The margin
+    forgives a box drawn a little large or off, and a path whose samples (up to a second apart in
+    a long window) cut a corner. Seats are exempt: sitting or lying puts the pelvis over them, and
+    so do the moments of sitting down and standing up, over their edge.
+    """
+    keep = _SEATS[labels].copy()
+    if not keep.all():
+        core = boxes[~keep].copy()
+        core[:, 3:5] = np.maximum(core[:, 3:5] - 2.0 * margin, 0.0)
+        keep[~keep] = ~path_crosses_footprints(root, core,
+                                               walked=root[:, 2] >= UPRIGHT_PELVIS_HEIGHT)
+    return keep

@@ -15,6 +15,7 @@ from p2r_ros.core.geometry import (
     distance_to_boxes,
     nms,
     pair_iou,
+    path_crosses_footprints,
     points_in_boxes,
     points_to_box_frames,
     wrap_angle,
@@ -77,6 +78,40 @@ def test_boxes_near_points_is_any_point_in_the_grown_box(stride):
         assert want.any() and not want.all()
         np.testing.assert_array_equal(boxes_near_points(points, boxes, margin, stride), want)
     assert boxes_near_points(points, boxes[:0], 1.0, stride).shape == (0,)
+
+
+def test_a_path_crosses_the_footprints_it_passes_over_at_any_height():
+    # A walk along y = 0 from x = 0 to x = 4, sampled every 2 m: only the segments pass over x = 1.
+    path = np.array([[0.0, 0.0, 0.9], [2.0, 0.0, 0.9], [4.0, 0.0, 0.9]])
+    boxes = np.array([
+        cube(1.0, 0.0, z=3.0, size=(0.4, 0.4, 0.4)),  # between two samples, far above the pelvis
+        cube(1.0, 0.5, size=(0.4, 0.4, 1.0)),  # beside the path
+        cube(5.0, 0.0, size=(0.4, 0.4, 1.0)),  # beyond its end
+        cube(4.5, 0.5, size=(2.0, 0.2, 1.0), yaw=-math.pi / 4),  # its hull covers (3.9, 0), it not
+        cube(4.5, 0.5, size=(2.0, 0.2, 1.0), yaw=math.pi / 4),  # turned the other way, it does
+    ])
+    assert path_crosses_footprints(path, boxes).tolist() == [True, False, False, False, True]
+    still = path[:1] + [1.0, 0.0, 0.0]  # one sample: a person who stood at (1, 0) all along
+    assert path_crosses_footprints(still, boxes).tolist() == [True, False, False, False, False]
+    assert path_crosses_footprints(path, boxes[:0]).shape == (0,)
+    with pytest.raises(ValueError, match='path'):
+        path_crosses_footprints(path[:, :2], boxes)
+
+
+def test_only_the_walked_pieces_of_a_path_cross():
+    # Upright from x = 0 to 2, seated at x = 4, upright again from 6 to 8.
+    path = np.array([[0.0, 0.0, 0.9], [2.0, 0.0, 0.9], [4.0, 0.0, 0.5], [6.0, 0.0, 0.9],
+                     [8.0, 0.0, 0.9]])
+    boxes = np.array([cube(x, 0.0, size=(0.4, 0.4, 1.0)) for x in (1.0, 3.0, 5.0, 7.0)])
+    walked = path[:, 2] > 0.7
+    assert path_crosses_footprints(path, boxes).tolist() == [True] * 4
+    assert path_crosses_footprints(path, boxes, walked).tolist() == [True, False, False, True]
+    alone = np.array([False, True, False, False, False])  # one upright point: it stood there
+    at_two = np.vstack([boxes, cube(2.0, 0.0, size=(0.4, 0.4, 1.0))])
+    assert path_crosses_footprints(path, at_two, alone).tolist() == [False] * 4 + [True]
+    assert not path_crosses_footprints(path, boxes, np.zeros(5, bool)).any()
+    with pytest.raises(ValueError, match='walked'):
+        path_crosses_footprints(path, boxes, walked[:4])
 
 
 @pytest.mark.parametrize('yaw', [0.0, 0.3, -2.0])

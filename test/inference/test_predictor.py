@@ -1,6 +1,6 @@
 import copy
 import json
-from dataclasses import asdict
+from dataclasses import asdict, replace
 
 import numpy as np
 import pytest
@@ -30,9 +30,12 @@ def shifted(traj, offset):
 
 
 def test_boxes_follow_the_trajectory_wherever_it_is(predictor, demo):
-    base = predictor.predict(demo, threshold=0.0)
+    # Untrained, every box lies on the person's path, where the free-path test (in the model
+    # frame, like the rest of decoding) would drop them all: it is off here.
+    decoding = Predictor(predictor.model, replace(predictor.decode_config, free_path=False))
+    base = decoding.predict(demo, threshold=0.0)
     assert len(base) > 0
-    moved = predictor.predict(shifted(demo, [12.0, -30.0, 2.5]), threshold=0.0)
+    moved = decoding.predict(shifted(demo, [12.0, -30.0, 2.5]), threshold=0.0)
     a, la, sa = base.arrays()
     b, lb, sb = moved.arrays()
     np.testing.assert_allclose(b[:, :3] - a[:, :3], np.tile([12.0, -30.0, 2.5], (len(a), 1)),

@@ -92,6 +92,47 @@ def test_the_objectness_calibration_maps_every_score_it_thresholds():
             dataclasses.replace(config, objectness_scale=scale, objectness_shift=shift)
 
 
+def _one_proposal(label: str, centre=(2.0, 0.0, 0.4)):
+    """One certain proposal of class `label`, 0.8 x 0.6 x 0.8 m, at `centre`; root path as above."""
+    out, root = _hand_outputs()
+    out = out.rows(slice(None))
+    out.center = torch.tensor([[centre]])
+    out.log_size = torch.tensor([[(0.8, 0.6, 0.8)]]).log()
+    out.heading = torch.tensor([[(0.0, 1.0)]])
+    out.objectness_logits = torch.tensor([[[0.0, _logit(0.9)]]])
+    out.class_logits = torch.zeros(1, 1, NUM_CLASSES)
+    out.class_logits[0, 0, CLASS_INDEX[label]] = 3.0
+    out.evidence_logits = torch.full((1, 1), math.inf)
+    out.labels = out.class_logits.argmax(-1)
+    return out, root
+
+
+def test_free_path_drops_boxes_of_non_seat_classes_on_the_root_path():
+    config = DecodeConfig.from_preset('small')
+    assert config.free_path and config.free_path_margin == 0.1
+    for label in ('cabinet', 'desk', 'stove'):
+        out, root = _one_proposal(label)
+        assert len(decode_boxes(out, root, config)[0]) == 0  # the pelvis went through it
+        [kept] = decode_boxes(out, root, dataclasses.replace(config, free_path=False))
+        assert kept.label_names == [label]
+        # 0.6 m wide at y = 0.25: 0.05 m over the path, within the margin; at y = 0.15 not.
+        [grazed] = decode_boxes(*_one_proposal(label, centre=(2.0, 0.25, 0.4)), config)
+        assert grazed.label_names == [label]
+        strict = dataclasses.replace(config, free_path_margin=0.0)
+        assert len(decode_boxes(*_one_proposal(label, centre=(2.0, 0.25, 0.4)), strict)[0]) == 0
+        assert len(decode_boxes(*_one_proposal(label, centre=(2.0, 0.15, 0.4)), config)[0]) == 0
+    for seat in ('chair', 'sofa', 'bed', 'bench', 'toilet'):
+        [det] = decode_boxes(*_one_proposal(seat), config)
+        assert det.label_names == [seat]  # sitting down puts the pelvis over a seat
+    out, root = _one_proposal('cabinet')
+    kneeling = root * torch.tensor([1.0, 1.0, 0.6 / 0.9])  # the pelvis at 0.6 m all along
+    assert decode_boxes(out, kneeling, config)[0].label_names == ['cabinet']
+    [det] = decode_boxes(out, root, config, mode='evaluate')  # only the seat classes' copies stay
+    assert sorted(det.label_names) == sorted(['bed', 'bench', 'chair', 'sofa', 'toilet'])
+    with pytest.raises(ValueError, match='free_path_margin'):
+        dataclasses.replace(config, free_path_margin=-0.1)
+
+
 def test_decode_evaluate_emits_per_class_copies():
     out, root = _hand_outputs()
     [det] = decode_boxes(out, root, DecodeConfig.from_preset('small'), mode='evaluate')
