@@ -26,13 +26,15 @@ import math
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass
+from functools import cached_property
+from itertools import chain
 from pathlib import Path
 
 import numpy as np
 
 from p2r_ros.core.classes import CLASSES, class_index
 from p2r_ros.core.files import atomic_output, read_versioned_json
-from p2r_ros.core.geometry import pair_iou, points_to_box_frames, wrap_angle
+from p2r_ros.core.geometry import pair_iou, wrap_angle
 from p2r_ros.core.layout import Box, Layout, Prediction
 from p2r_ros.core.skeleton import JOINT_INDEX
 from p2r_ros.core.trajectory import Trajectory
@@ -47,6 +49,8 @@ SPREAD_SCALE_M = 0.1
 # The least standing pelvis height over the feet: a window spent seated has no standing frames to
 # measure the person's own by, and must not take sitting for walking.
 LEAST_STANDING_PELVIS_M = 0.7
+# Rounding room for the reach prefilter (_reachable), so that it never drops a frame the exact test takes.
+_REACH_SLACK_M = 1e-6
 _NS_PER_S = 1_000_000_000
 _PELVIS = JOINT_INDEX['pelvis']
 _FEET = [JOINT_INDEX['left_foot'], JOINT_INDEX['right_foot']]
@@ -141,6 +145,14 @@ class MapUpdate:
     changed: bool = False
 
 
+def _wrap(angle: float) -> float:
+    """geometry.wrap_angle of one float, in plain Python: the same (-pi, pi] value without numpy's
+    cost for a scalar, which fold_yaw pays for every fused box.
+    """
+    wrapped = (angle + math.pi) % (2.0 * math.pi) - math.pi
+    return math.pi if wrapped == -math.pi else wrapped
+
+
 def fold_yaw(length: float, width: float, yaw: float, reference: float) -> tuple[float, float, float]:
     """The same rectangle written with its yaw nearest `reference`: (length, width, yaw).
 
@@ -155,7 +167,7 @@ def fold_yaw(length: float, width: float, yaw: float, reference: float) -> tuple
     if width > length:
         length, width, yaw = width, length, yaw + math.pi / 2
     step = math.pi / 2 if width >= SQUARE_RATIO * length else math.pi
-    turns = round(float(wrap_angle(reference - yaw)) / step)
+    turns = round(_wrap(reference - yaw) / step)
     if step < math.pi and turns % 2:
         length, width = width, length
     return length, width, yaw + turns * step
@@ -197,18 +209,22 @@ class _Track:
                                   *(v / self.weight for v in self.size_sum), self.yaw])
         return self._row
 
-    def fuse(self, row: np.ndarray, score: float, spread: float, stamp_ns: int) -> None:
-        """Add one window's box, weighted by its score and how little the samples spread around it:
-        a confident, stable box moves the object more than a doubtful one.
+    @property
+    def episode_open(self) -> bool:
+        """The person has come near and the episode has had no hit or miss yet."""
+        return self.near_until_ns is not None and not self.episode_credited
+
+    def fuse(self, row: list[float], score: float, spread: float, stamp_ns: int) -> None:
+        """Add one window's box [cx, cy, cz, l, w, h, yaw], weighted by its score and how little the
+        samples spread around it: a confident, stable box moves the object more than a doubtful one.
         """
         weight = score * SPREAD_SCALE_M ** 2 / (SPREAD_SCALE_M ** 2 + spread ** 2)
         weight = max(weight, 1e-9)  # a box of score 0 still places an object that has no other
-        reference = self.yaw if self.weight else float(row[6])
-        length, width, yaw = fold_yaw(float(row[3]), float(row[4]), float(row[6]), reference)
+        reference = self.yaw if self.weight else row[6]
+        length, width, yaw = fold_yaw(row[3], row[4], row[6], reference)
         self.weight += weight
-        self.center_sum = [s + weight * float(v) for s, v in zip(self.center_sum, row[:3], strict=True)]
-        self.size_sum = [s + weight * v for s, v in zip(self.size_sum, (length, width, float(row[5])),
-                                                        strict=True)]
+        self.center_sum = [s + weight * v for s, v in zip(self.center_sum, row[:3], strict=True)]
+        self.size_sum = [s + weight * v for s, v in zip(self.size_sum, (length, width, row[5]), strict=True)]
         self.yaw_cos += weight * math.cos(yaw)
         self.yaw_sin += weight * math.sin(yaw)
         self.score_sum += score
@@ -233,35 +249,103 @@ class _Track:
 
 
 class _BodyPath:
-    """Where the person was in a window: pelvis positions, their stamps, and how high the pelvis
-    stood over the lower foot (NaN where no foot was seen), against the person's standing height.
+    """Where the person was in a window: the frames with a pelvis and their stamps, and, read only
+    when asked for, the pelvis positions of some of those frames and how high the pelvis stood over
+    the lower foot against the person's standing height. A known object looks at the newest second
+    of the window alone, and the person's height matters only inside a footprint, so most windows
+    read a few dozen of their 3,600 poses.
     """
 
     def __init__(self, window: Trajectory) -> None:
-        present = window.mask[:, _PELVIS]
-        self.stamps = window.timestamps_ns[present]
-        self.pelvis = window.joints[present, _PELVIS].astype(np.float64)  # 3 of 22 joints read
-        feet = window.joints[:, _FEET, 2][present].astype(np.float64)
-        self.height = self.pelvis[:, 2] - np.fmin(feet[:, 0], feet[:, 1])  # NaN: no foot seen
-        known = self.height[np.isfinite(self.height)]
-        self.standing_m = max(_percentile(known, 95.0) if len(known) else 0.0, LEAST_STANDING_PELVIS_M)
+        self._joints = window.joints
+        self._frames = np.flatnonzero(window.mask[:, _PELVIS])
+        self.stamps = window.timestamps_ns[self._frames]
 
-    def near_and_inside(self, rows: np.ndarray, settings: MapSettings,
-                        first: int = 0) -> tuple[np.ndarray, np.ndarray]:
-        """(P - first, N) masks over the frames from `first` on: the pelvis within reach_m of each
-        footprint, and upright (upright_share of the standing height) inside the footprint shrunk
-        by pass_margin_m.
+    @cached_property
+    def height(self) -> np.ndarray:
+        """Per frame, the pelvis height over the lower foot (NaN where no foot was seen)."""
+        joints = self._joints
+        lowest = np.fmin(joints[:, _FEET[0], 2], joints[:, _FEET[1], 2])
+        return (joints[:, _PELVIS, 2].astype(np.float64) - lowest)[self._frames]
+
+    @cached_property
+    def standing_m(self) -> float:
+        """The person's standing pelvis height: the 95th percentile of the window's heights."""
+        known = self.height[np.isfinite(self.height)]
+        return max(_percentile(known, 95.0) if len(known) else 0.0, LEAST_STANDING_PELVIS_M)
+
+    def visits(self, rows: np.ndarray, settings: MapSettings,
+               first: int = 0) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+        """Per footprint (by row) the person came to from frame `first` on: the stamps of the
+        frames with the pelvis within reach_m of it, and of those upright inside it (shrunk by
+        pass_margin_m). Footprints out of reach of all those frames (_reachable) are left out
+        before the exact test: most of a long day's objects are far from where the person was in
+        the last second.
         """
-        pelvis = self.pelvis[first:]
-        if not len(pelvis) or not len(rows):
-            empty = np.zeros((len(pelvis), len(rows)), bool)
-            return empty, empty
-        local = np.abs(points_to_box_frames(pelvis, rows)[..., :2])
-        half = rows[None, :, 3:5] / 2.0
-        near = np.linalg.norm(np.maximum(local - half, 0.0), axis=-1) <= settings.reach_m
-        upright = self.height[first:] >= settings.upright_share * self.standing_m
-        inside = (local <= half - settings.pass_margin_m).all(axis=-1) & upright[:, None]
+        if not len(rows) or first >= len(self._frames):
+            return {}
+        pelvis = self._joints[self._frames[first:], _PELVIS].astype(np.float64)
+        reachable = _reachable(pelvis, rows, settings.reach_m)
+        if not len(reachable):
+            return {}
+        near, inside = self._near_and_inside(pelvis, rows[reachable], settings, first)
+        stamps = self.stamps[first:]
+        found = near.any(axis=0) | inside.any(axis=0)
+        return {int(reachable[c]): (stamps[near[:, c]], stamps[inside[:, c]])
+                for c in np.flatnonzero(found).tolist()}
+
+    def _near_and_inside(self, pelvis: np.ndarray, rows: np.ndarray, settings: MapSettings,
+                         first: int) -> tuple[np.ndarray, np.ndarray]:
+        """(P, N) masks over the frames from `first` on, whose pelvis positions (P, 3) are given:
+        the pelvis within reach_m of each footprint, and upright (upright_share of the standing
+        height) inside the footprint shrunk by pass_margin_m. Worked on the floor plane alone, one
+        (P, N) array per coordinate: geometry.points_to_box_frames' checks and 3-vectors cost more
+        than the test.
+        """
+        dx, dy = pelvis[:, 0, None] - rows[None, :, 0], pelvis[:, 1, None] - rows[None, :, 1]
+        cos, sin = np.cos(rows[:, 6]), np.sin(rows[:, 6])
+        along, across = np.abs(dx * cos + dy * sin), np.abs(dy * cos - dx * sin)  # in the box frame
+        half_length, half_width = rows[:, 3] / 2.0, rows[:, 4] / 2.0
+        out_along, out_across = np.maximum(along - half_length, 0.0), np.maximum(across - half_width, 0.0)
+        near = np.sqrt(out_along * out_along + out_across * out_across) <= settings.reach_m
+        inside = ((along <= half_length - settings.pass_margin_m)
+                  & (across <= half_width - settings.pass_margin_m))
+        if inside.any():
+            inside &= (self.height[first:] >= settings.upright_share * self.standing_m)[:, None]
         return near, inside
+
+
+def _reachable(points: np.ndarray, rows: np.ndarray, reach_m: float) -> np.ndarray:
+    """Indices of the rows whose footprint may lie within reach_m of some point (P, 3): those whose
+    centre is within half the footprint's diagonal plus reach_m of the points' bounding box on the
+    floor, one vectorised test for every row.
+    """
+    low, high = points[:, :2].min(axis=0), points[:, :2].max(axis=0)
+    centre = rows[:, :2]
+    gap = np.maximum(np.maximum(low - centre, centre - high), 0.0)
+    radius = np.hypot(rows[:, 3], rows[:, 4]) / 2.0 + (reach_m + _REACH_SLACK_M)
+    return np.flatnonzero((gap * gap).sum(axis=1) <= radius * radius)
+
+
+def _floor_distances(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(N, M) distances on the floor between the centres of boxes a (N, 7) and b (M, 7): the values
+    of np.linalg.norm over their xy differences, one plane per coordinate (a reduction over a last
+    axis of two costs three times as much).
+    """
+    dx = a[:, 0, None] - b[None, :, 0]
+    dy = a[:, 1, None] - b[None, :, 1]
+    return np.sqrt(dx * dx + dy * dy)
+
+
+def _pooled(samples: tuple[Layout, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The boxes of all sampled layouts as one (K, 7) array, with their class ids and the index of
+    the sample each came from: Layout.arrays' rows in one flat pass over a window's some 80 boxes,
+    without the scores or a Layout to pool them in.
+    """
+    boxes = [box for sample in samples for box in sample.boxes]
+    rows = np.fromiter(chain.from_iterable([(*b.center, *b.size, b.yaw) for b in boxes]), np.float64)
+    labels = np.array([class_index(b.label) for b in boxes], np.int64)
+    return rows.reshape(-1, 7), labels, np.repeat(np.arange(len(samples)), [len(s.boxes) for s in samples])
 
 
 def _percentile(values: np.ndarray, q: float) -> float:
@@ -276,14 +360,36 @@ def _percentile(values: np.ndarray, q: float) -> float:
 
 
 def _runs(stamps: np.ndarray, until_ns: int | None, gap_ns: int) -> list[tuple[int, int]]:
-    """(first, last) stamps of the runs among the stamps after `until_ns`, split where `gap_ns`
-    passes without one: the person's separate stays near (or crossings of) an object.
+    """(first, last) stamps of the runs among the (increasing) stamps after `until_ns`, split where
+    `gap_ns` passes without one: the person's separate stays near (or crossings of) an object.
     """
-    fresh = stamps if until_ns is None else stamps[stamps > until_ns]
-    if not len(fresh):
+    if until_ns is not None and len(stamps):
+        stamps = stamps[np.searchsorted(stamps, until_ns, side='right'):]
+    if not len(stamps):
         return []
-    cuts = np.flatnonzero(np.diff(fresh) > gap_ns) + 1
-    return [(int(run[0]), int(run[-1])) for run in np.split(fresh, cuts)]
+    ends = np.flatnonzero(np.diff(stamps) > gap_ns)
+    return list(zip([int(stamps[0]), *stamps[ends + 1].tolist()], [*stamps[ends].tolist(), int(stamps[-1])],
+                    strict=True))
+
+
+class _TrackIndex:
+    """The tracks in id order with, as arrays, their fused boxes (M, 7), class ids and whether an
+    episode is open: what every window matches its boxes and the person's path against. Kept
+    between windows and mended for the few tracks a window changes, since building it is a Python
+    pass over every track.
+    """
+
+    def __init__(self, tracks: list[_Track]) -> None:
+        self.tracks = tracks
+        self.rows = np.array([t.row() for t in tracks]).reshape(-1, 7)
+        self.labels = np.array([class_index(t.label) for t in tracks], dtype=np.int64)
+        self.open = np.array([t.episode_open for t in tracks], bool)
+
+    def mend(self, k: int) -> None:
+        """Take in what a window did to track k: its fused box and its episode."""
+        track = self.tracks[k]
+        self.rows[k] = track.row()
+        self.open[k] = track.episode_open
 
 
 class SceneMap:
@@ -295,6 +401,7 @@ class SceneMap:
         self._next_id = 0
         self.frame_id: str | None = None   # fixed by the first window (or the loaded file)
         self.stamp_ns = 0                  # the newest window stamp taken in
+        self._index: _TrackIndex | None = None  # see _known()
 
     def __len__(self) -> int:
         return len(self._tracks)
@@ -315,6 +422,7 @@ class SceneMap:
         """
         removed = tuple(sorted(self._tracks))
         self._tracks.clear()
+        self._index = None
         self.frame_id = None
         return removed
 
@@ -330,78 +438,86 @@ class SceneMap:
         stamp = int(window.timestamps_ns[-1])
         rows, labels, scores = prediction.ml.arrays()
         spreads = self._spreads(prediction, rows, labels)
-        tracks = [self._tracks[i] for i in sorted(self._tracks)]
-        known = np.array([t.row() for t in tracks]).reshape(-1, 7)
-        ok, order = self._candidates(rows, labels, known, np.array([class_index(t.label) for t in tracks],
-                                                                    dtype=np.int64))
+        index = self._known()
+        self._index = None  # kept again once mended at the end: a failed window leaves none stale
+        order, seen = self._candidates(rows, labels, index.rows, index.labels)
         assigned: dict[int, int] = {}  # track position -> box index
         taken: set[int] = set()
         for i, j in order:
             if i not in taken and j not in assigned:
                 assigned[j] = i
                 taken.add(i)
+        tracks = list(index.tracks)
         added = []
         for i in range(len(rows)):
             if i in taken:
                 continue
             track = _Track(self._next_id, prediction.ml.boxes[i].label, stamp, _logit(settings.initial))
             self._next_id += 1
+            self._tracks[track.id] = track
+            assigned[len(tracks)] = i
             tracks.append(track)
-            assigned[len(tracks) - 1] = i
             added.append(track.id)
-        seen = ok.any(axis=0) if ok.size else np.zeros(len(known), bool)
         # Known objects have seen the poses of earlier windows already: only the newer ones are
         # evidence for them (and cost nothing twice); a new object looks at its whole window.
         path = _BodyPath(window)
         fresh = int(np.searchsorted(path.stamps, self.stamp_ns, side='right'))
-        near, inside = path.near_and_inside(known, settings, fresh)
-        born = rows[[assigned[k] for k in range(len(known), len(tracks))]].reshape(-1, 7)
-        born_near, born_inside = path.near_and_inside(born, settings)
+        visits = path.visits(index.rows, settings, fresh)
+        if added:
+            born = rows[[assigned[k] for k in range(len(index.tracks), len(tracks))]]
+            visits.update({len(index.tracks) + b: v for b, v in path.visits(born, settings).items()})
+        no_stamps = path.stamps[:0]
+        box_rows, box_scores = rows.tolist(), scores.tolist()
         supported, weakened = [], []
         changed = bool(added)
         # Only an object with a box, the person near or inside, or an episode to close can change.
-        active = near.any(axis=0) | inside.any(axis=0) | np.array(
-            [k in assigned or (t.near_until_ns is not None and not t.episode_credited)
-             for k, t in enumerate(tracks[:len(known)])], bool).reshape(-1)
-        for k in [*np.flatnonzero(active).tolist(), *range(len(known), len(tracks))]:
+        active = sorted({*assigned, *visits, *np.flatnonzero(index.open).tolist()})
+        for k in active:
             track = tracks[k]
             before = (track.log_odds, track.near_until_ns, track.passed_until_ns, track.episode_credited)
-            if k in assigned:
+            matched = k in assigned
+            if matched:
                 i = assigned[k]
-                track.fuse(rows[i], float(scores[i]), spreads[i], stamp)
+                track.fuse(box_rows[i], box_scores[i], spreads[i], stamp)
                 if track.id not in added:
                     supported.append(track.id)
-            if k < len(known):
-                stamps, near_k, inside_k = path.stamps[fresh:], near[:, k], inside[:, k]
-            else:
-                b = k - len(known)
-                stamps, near_k, inside_k = path.stamps, born_near[:, b], born_inside[:, b]
-            self._visit(track, stamps[near_k], stamp, k in assigned, bool(k < len(seen) and seen[k]))
-            self._crossing(track, stamps[inside_k])
+            near, inside = visits.get(k, (no_stamps, no_stamps))
+            self._visit(track, near, stamp, matched, k in seen)
+            self._crossing(track, inside)
             if track.log_odds < before[0]:
                 weakened.append(track.id)
-            changed |= k in assigned or before != (track.log_odds, track.near_until_ns,
-                                                   track.passed_until_ns, track.episode_credited)
-            self._tracks[track.id] = track
+            changed |= matched or before != (track.log_odds, track.near_until_ns,
+                                             track.passed_until_ns, track.episode_credited)
         least = _logit(settings.delete_below)
         refuted = tuple(t.id for t in tracks if t.log_odds < least)
         for track_id in refuted:
             del self._tracks[track_id]
+        if not added and not refuted:  # else the next window builds the index afresh
+            for k in active:
+                index.mend(k)
+            self._index = index
         self.frame_id = window.frame_id if self._tracks or self.frame_id else None
         self.stamp_ns = max(self.stamp_ns, stamp)
         return MapUpdate(tuple(added), tuple(supported), tuple(i for i in weakened if i not in refuted),
                          refuted, changed)
 
+    def _known(self) -> _TrackIndex:
+        """The index of the tracks, built when none is kept (a new, cleared or loaded map, or
+        objects added or removed by the last window).
+        """
+        if self._index is None:
+            self._index = _TrackIndex([self._tracks[i] for i in sorted(self._tracks)])
+        return self._index
+
     def _candidates(self, rows: np.ndarray, labels: np.ndarray, known: np.ndarray,
-                    known_labels: np.ndarray) -> tuple[np.ndarray, list[tuple[int, int]]]:
-        """(N, M) which boxes may be which objects (same class; IoU at least match_iou or centres
-        within match_distance_m on the floor), and those pairs best first: IoU, then distance.
+                    known_labels: np.ndarray) -> tuple[list[tuple[int, int]], set[int]]:
+        """The (box index, known index) pairs that may be one object (same class; IoU at least
+        match_iou or centres within match_distance_m on the floor), best first: IoU, then
+        distance; and the known objects in them (a box of the window could be theirs).
         """
         i, j, iou, distance = self._pairs(rows, labels, known, known_labels, rank=True)
-        ok = np.zeros((len(rows), len(known)), bool)
-        ok[i, j] = True
         order = np.lexsort((distance, -np.where(np.isnan(iou), -1.0, iou)))
-        return ok, [(int(i[k]), int(j[k])) for k in order]
+        return list(zip(i[order].tolist(), j[order].tolist(), strict=True)), set(j.tolist())
 
     def _pairs(self, rows: np.ndarray, labels: np.ndarray, known: np.ndarray, known_labels: np.ndarray,
                rank: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -417,7 +533,7 @@ class SceneMap:
         if not len(rows) or not len(known):
             empty = np.zeros(0, np.int64)
             return empty, empty, np.zeros(0), np.zeros(0)
-        distance = np.linalg.norm(rows[:, None, :2] - known[None, :, :2], axis=-1)
+        distance = _floor_distances(rows, known)
         reach = np.hypot(rows[:, 3], rows[:, 4])[:, None] / 2 + np.hypot(known[:, 3], known[:, 4])[None] / 2
         near = distance <= self.settings.match_distance_m
         i, j = np.nonzero((labels[:, None] == known_labels[None]) & (near | (distance < reach)))
@@ -427,9 +543,11 @@ class SceneMap:
             exact |= np.bincount(i, minlength=len(rows))[i] > 1
             exact |= np.bincount(j, minlength=len(known))[j] > 1
         iou = np.full(len(i), np.nan)
-        iou[exact] = pair_iou(rows[i[exact]], known[j[exact]])
-        keep = close | (iou >= self.settings.match_iou)
-        return i[keep], j[keep], iou[keep], distance[i[keep], j[keep]]
+        if exact.any():  # mostly none: every pair is close, and matches
+            iou[exact] = pair_iou(rows[i[exact]], known[j[exact]])
+            keep = close | (iou >= self.settings.match_iou)
+            i, j, iou = i[keep], j[keep], iou[keep]
+        return i, j, iou, distance[i, j]
 
     def _spreads(self, prediction: Prediction, rows: np.ndarray, labels: np.ndarray) -> list[float]:
         """Per ML box, the RMS centre distance of its nearest match in each sampled layout (a
@@ -438,17 +556,11 @@ class SceneMap:
         """
         if not prediction.samples or not len(rows):
             return [0.0] * len(rows)
-        pooled = Layout(tuple(box for sample in prediction.samples for box in sample.boxes))
-        sample_rows, sample_labels, _ = pooled.arrays()
-        owner = np.repeat(np.arange(len(prediction.samples)), [len(s.boxes) for s in prediction.samples])
+        sample_rows, sample_labels, owner = _pooled(prediction.samples)
         i, j, _, _ = self._pairs(rows, labels, sample_rows, sample_labels, rank=False)
-        nearest = np.full((len(rows), len(prediction.samples)), self.settings.match_distance_m)
-        matched = np.zeros_like(nearest, bool)
-        distance = np.linalg.norm(rows[i, :3] - sample_rows[j, :3], axis=-1)
-        best = np.full_like(nearest, np.inf)
-        np.minimum.at(best, (i, owner[j]), distance)
-        matched[i, owner[j]] = True
-        nearest[matched] = best[matched]
+        best = np.full((len(rows), len(prediction.samples)), np.inf)
+        np.minimum.at(best, (i, owner[j]), np.linalg.norm(rows[i, :3] - sample_rows[j, :3], axis=-1))
+        nearest = np.where(best < np.inf, best, self.settings.match_distance_m)
         return np.sqrt((nearest ** 2).mean(axis=1)).tolist()
 
     def _visit(self, track: _Track, near: np.ndarray, stamp: int, matched: bool, seen: bool) -> None:
