@@ -76,6 +76,7 @@ class Body:
     head_pitch: float  # resting head nod (positive looks down)
     fidget: float  # scale of idle motion and posture noise, about 1
     stoop: float  # 0 = crouches for low reaches, 1 = bends at the hips
+    stand_knee: float = 0.1  # rad of knee flexion standing and walking: 0.1 nearly straight
 
     def __post_init__(self) -> None:
         """Reject lengths that would make FK meaningless."""
@@ -130,9 +131,11 @@ class Body:
 
     @cached_property
     def pelvis_height(self) -> float:
-        """Standing pelvis height: legs nearly straight (knees flexed about 6 degrees)."""
+        """Standing pelvis height, the knees flexed by stand_knee (6 degrees: nearly straight;
+        soft-kneed people stand at 20-30, as the HDM05 recordings do).
+        """
         thigh, shank = self.legs[:, 0], self.legs[:, 1]
-        reach = np.sqrt(thigh ** 2 + shank ** 2 + 2 * thigh * shank * np.cos(0.1))
+        reach = np.sqrt(thigh ** 2 + shank ** 2 + 2 * thigh * shank * np.cos(self.stand_knee))
         hip = self.offsets[[JOINT_INDEX['left_hip'], JOINT_INDEX['right_hip']]]
         lateral = np.abs(np.abs(hip[:, 1]) - self.stance_width / 2)
         drop = np.sqrt(reach ** 2 - lateral ** 2) - hip[:, 2]

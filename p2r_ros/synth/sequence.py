@@ -122,7 +122,7 @@ def perform_checked(name: str, sequence_id: int, room: Room, rng: np.random.Gene
         if legs is None:
             problems = ['no reachable script']
             continue
-        body = sample_body(rng)
+        body = style.person(sample_body(rng), rng)
         start_yaw = float(rng.uniform(-np.pi, np.pi))
         motion = perform(body, legs[0][0][0], start_yaw, legs, rng, fps=internal_fps, style=style)
         if cut is not None:

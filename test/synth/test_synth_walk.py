@@ -13,7 +13,10 @@ from p2r_ros.synth.walk import cut_walk
 from p2r_ros.training.data import open_dataset, read_manifest
 
 MINUTES = 3.0
-OPTIONS = {'rooms': 1, 'seed': 2026, 'fps': 30, 'rooms_per_house': 2, 'minutes': MINUTES}
+# Profile 4, the one the scene-map walks were made with: the counts below are of its draws.
+PROFILE = 4
+OPTIONS = {'rooms': 1, 'seed': 2026, 'fps': 30, 'rooms_per_house': 2, 'minutes': MINUTES,
+           'behaviour_version': PROFILE}
 
 
 @pytest.fixture(scope='module')
@@ -37,7 +40,7 @@ def test_a_walk_is_as_long_as_asked_and_ends_soon_after_an_interaction(walks):
 
 def test_the_truth_lists_every_used_object_once_and_the_person_goes_back_between_rooms(walks):
     sample = open_dataset(walks)[0]
-    room, _ = _room_and_navigator(2026, 0, 2, default_options(1).behaviour)
+    room, _ = _room_and_navigator(2026, 0, 2, PROFILE)
     assert len(set(sample.target_items.tolist())) == len(sample.target_items) >= 5
     assert np.array_equal(sample.furniture_boxes, room.boxes())
     # Every target is the active item somewhere, so each was used; none is missed from the truth
@@ -45,7 +48,7 @@ def test_the_truth_lists_every_used_object_once_and_the_person_goes_back_between
     for item in sample.target_items:
         assert (sample.active_item == item).any()
     # The house's two floors: the person leaves the first room and comes back to it.
-    alone, _ = _room_and_navigator.__wrapped__(2026, 0, 1, default_options(1).behaviour)
+    alone, _ = _room_and_navigator.__wrapped__(2026, 0, 1, PROFILE)
     first_floor = Polygon(alone.outline)  # a house's first room is that room alone, unmoved
     pelvis = sample.joints[::30, JOINT_INDEX['pelvis'], :2]
     inside = np.array([first_floor.contains(Point(*p)) for p in pelvis])
@@ -57,7 +60,7 @@ def test_the_truth_lists_every_used_object_once_and_the_person_goes_back_between
 def test_walks_are_the_same_bytes_for_the_same_seed(walks, tmp_path):
     assert main(['generate', '--out', str(tmp_path / 'again'), '--sequences', '2', '--rooms', '1',
                  '--seed', '2026', '--fps', '30', '--rooms-per-house', '2', '--minutes', str(MINUTES),
-                 '--quiet']) == 0
+                 '--behaviour', str(PROFILE), '--quiet']) == 0
     for name in ('shards/shard_00000.npz', 'manifest.json'):
         assert (walks / name).read_bytes() == (tmp_path / 'again' / name).read_bytes()
 
