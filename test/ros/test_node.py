@@ -69,7 +69,12 @@ def test_streamed_sequence_gives_the_predictors_layouts(ros_context, executor, s
             pub.publish(m)
             publish_paced.count += 1
     publish_paced.count = 0
-    assert spin_until(executor, lambda: len(got) >= 4, step=publish_paced, timeout_s=60.0), node.counters()
+    # Windows with boxes, not messages: on a loaded machine the node skips busy ticks, and many of
+    # the windows it does run hold no box above the publish threshold.
+    def with_boxes():
+        return sum(bool(layout_from_markers(msg).boxes) for msg in got)
+    assert spin_until(executor, lambda: len(got) >= 4 and with_boxes() >= 2, step=publish_paced,
+                      timeout_s=60.0), node.counters()
     compared = 0
     for msg in got:
         layout = layout_from_markers(msg)

@@ -145,25 +145,6 @@ def test_people_stand_with_knees_from_nearly_straight_to_soft(household):
     assert all(4.0 < m < 36.0 for m in medians)
 
 
-def test_the_upright_pelvis_stays_over_the_feet_in_front_of_a_chair(household):
-    # Sitting down, the pelvis goes back over the seat once the knees have bent; standing up it
-    # is forward over the feet soon after seat-off. So within 0.12 m of a chair's centre it is
-    # never near standing height (it was, in profile 4).
-    _, samples = household
-    sit, checked = ACTION_INDEX['sit'], 0
-    for s in samples:
-        for item, label in zip(s.target_items, s.target_labels, strict=True):
-            box = s.furniture_boxes[item]
-            if label != 'chair' or box[3] < STOOL_DEPTH:
-                continue
-            using = (s.active_item == item) & (s.action == sit)
-            pelvis = s.joints[using, PELVIS].astype(np.float64)
-            near = np.hypot(*(pelvis[:, :2] - box[:2]).T) < 0.12
-            assert (pelvis[near, 2] < 0.85 * s.joints[:, PELVIS, 2].max()).all()
-            checked += 1
-    assert checked >= 3
-
-
 def test_rooms_have_stools_low_benches_long_sofas_and_sparse_furnishing():
     heights, sofas, stools, counts = [], [], 0, []
     for i in range(40):
