@@ -329,12 +329,18 @@ def decode_boxes(out: BoxOutputs, root: torch.Tensor, config: DecodeConfig,
     labels_all = np.concatenate([d.labels for d in result])
     fitted = set_on_floor(with_class_sizes(np.concatenate([d.boxes for d in result]), labels_all,
                                            sizes, config.size_prior), labels_all, config.floor_gap)
-    for d, boxes in zip(result, np.split(fitted, np.cumsum([len(d) for d in result])[:-1]), strict=True):
+    splits = np.cumsum([len(d) for d in result])[:-1]
+    for d, boxes in zip(result, np.split(fitted, splits), strict=True):
         d.boxes = boxes
     if not config.free_path:
         return result
-    return [d.rows(off_the_path(d.boxes, d.labels, roots[0 if shared_root else i],
-                                config.free_path_margin)) for i, d in enumerate(result)]
+    # Rows that share a root (a window's hypotheses) take one path test together.
+    if shared_root:
+        keep = np.split(off_the_path(fitted, labels_all, roots[0], config.free_path_margin), splits)
+    else:
+        keep = [off_the_path(d.boxes, d.labels, roots[i], config.free_path_margin)
+                for i, d in enumerate(result)]
+    return [d.rows(k) for d, k in zip(result, keep, strict=True)]
 
 
 def off_the_path(boxes: np.ndarray, labels: np.ndarray, root: np.ndarray,
