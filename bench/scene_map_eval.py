@@ -2,7 +2,8 @@
 
 Walks (`p2r generate --minutes 20 --rooms-per-house 3 --fps 30`, docs/SCENE_MAP.md): each runs
 once through offline processing with the node's defaults and the shipped model (the windows and
-their predictions are cached in --cache, so map settings can be tried again without inference),
+their predictions are cached in --cache, under a key of the weights, their decoding and the node's
+values, so map settings can be tried again without inference),
 then the map is rebuilt from those windows with the MapSettings defaults and `--set NAME=VALUE`
 overrides. Per walk: the final map (its shown objects, and every object ranked by belief) against
 every object used (mAP@0.25, mAP@0.5, recall@0.25), the per-window ML layouts on average against
@@ -17,7 +18,8 @@ demo trajectory: what the map shows at the end.
 
 import argparse
 import dataclasses
-import pickle
+import hashlib
+import json
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +27,8 @@ import numpy as np
 from p2r_ros.bags.map_replay import RecordedWindow, object_arrays, record_windows, replay, snapshot, window_of
 from p2r_ros.bags.offline import process_trajectory
 from p2r_ros.core.classes import CLASSES
-from p2r_ros.core.layout import Layout
+from p2r_ros.core.files import atomic_output
+from p2r_ros.core.layout import Box, Layout, Prediction
 from p2r_ros.core.resources import share_path
 from p2r_ros.core.trajectory import Trajectory
 from p2r_ros.inference.inputs import load_trajectory
@@ -41,14 +44,49 @@ DEMO = 'pose2room_demo_input_joints.npy'
 
 def recorded(name: str, traj: Trajectory, predictor: Predictor, values: dict,
              cache: Path) -> list[RecordedWindow]:
-    """The walk's windows and predictions, from the cache or predicted now (and cached)."""
-    path = cache / f'{name}.pkl'
+    """The walk's windows and predictions, from the cache or predicted now (and cached).
+
+    The cache file is named by a hash of the weights, their decoding and the node's values, so a
+    new model or setting never reads another's windows.
+    """
+    key = json.dumps([predictor.meta.get('tensors_sha256'), dataclasses.asdict(predictor.decode_config),
+                      values], sort_keys=True, default=str)
+    path = cache / f'{name}_{hashlib.sha256(key.encode()).hexdigest()[:16]}.npz'
     if path.exists():
-        return pickle.loads(path.read_bytes())
+        with np.load(path, allow_pickle=False) as archive:
+            return _unpack(dict(archive), traj.frame_id)
     windows, _ = record_windows(traj, predictor, values)
     cache.mkdir(parents=True, exist_ok=True)
-    path.write_bytes(pickle.dumps(windows))
+    with atomic_output(path) as tmp, tmp.open('wb') as out:
+        np.savez(out, **_pack(windows))
     return windows
+
+
+def _pack(windows: list[RecordedWindow]) -> dict[str, np.ndarray]:
+    """Arrays holding every window's frames and layouts exactly: layout k of window w is row
+    w * per_window + k (the ML layout first), its boxes the rows [starts[i], starts[i + 1]).
+    """
+    layouts = [layout for w in windows for layout in (w.prediction.ml, *w.prediction.samples)]
+    arrays = [layout.arrays() for layout in layouts]
+    return {'spans': np.array([(w.first, w.end) for w in windows], dtype=np.int64).reshape(-1, 2),
+            'per_window': np.array(1 + len(windows[0].prediction.samples) if windows else 1),
+            'stamps': np.array([layout.stamp_ns for layout in layouts], dtype=np.int64),
+            'starts': np.cumsum([0] + [len(a[0]) for a in arrays]),
+            'boxes': np.concatenate([a[0] for a in arrays]) if arrays else np.zeros((0, 7)),
+            'labels': (np.concatenate([a[1] for a in arrays]) if arrays else np.zeros(0)).astype(np.int64),
+            'scores': np.concatenate([a[2] for a in arrays]) if arrays else np.zeros(0)}
+
+
+def _unpack(data: dict[str, np.ndarray], frame_id: str) -> list[RecordedWindow]:
+    """The windows _pack stored."""
+    per, starts = int(data['per_window']), data['starts']
+    boxes, labels, scores = data['boxes'], data['labels'].tolist(), data['scores'].tolist()
+    layouts = [Layout(tuple(Box.from_row(CLASSES[labels[i]], scores[i], boxes[i]) for i in range(a, b)),
+                      frame_id, int(stamp))
+               for a, b, stamp in zip(starts[:-1], starts[1:], data['stamps'], strict=True)]
+    return [RecordedWindow(int(first), int(end),
+                           Prediction(ml=layouts[w * per], samples=tuple(layouts[w * per + 1:(w + 1) * per])))
+            for w, (first, end) in enumerate(data['spans'])]
 
 
 def walk_report(name: str, traj: Trajectory, windows: list[RecordedWindow], truth: Truth,
