@@ -41,6 +41,9 @@ FOOT_JOINTS: tuple[int, ...] = tuple(JOINT_INDEX[n] for n in ('left_ankle', 'rig
                                                               'right_foot'))
 FOOT_JOINT_FLOOR_HEIGHT = 0.03
 _FEET_LOW_PERCENTILE = 5.0
+# m of pelvis above the floor (or the lower foot) that an adult stands or walks at, at the least;
+# lower, the person sits, squats, stoops or kneels.
+UPRIGHT_PELVIS_HEIGHT = 0.7
 
 
 def lowest_feet_height(joints: np.ndarray) -> float:

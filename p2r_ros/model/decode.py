@@ -39,15 +39,13 @@ from p2r_ros.core.geometry import (
     path_crosses_footprints,
     wrap_angle,
 )
+from p2r_ros.core.skeleton import UPRIGHT_PELVIS_HEIGHT
 from p2r_ros.model.config import PresetSection
 from p2r_ros.model.p2rnet import BoxOutputs
 
 MODES: tuple[str, ...] = ('publish', 'evaluate')
 _ON_FLOOR = np.array([name in FLOOR_CLASSES for name in CLASSES])
 _SEATS = np.array([name in SEAT_CLASSES for name in CLASSES])
-# m above the floor: a pelvis this high stands or walks; stooping to a cabinet or kneeling at an
-# oven it drops below, closer to the object than a standing person comes.
-UPRIGHT_PELVIS_HEIGHT = 0.7
 
 
 @dataclass(frozen=True)
@@ -347,7 +345,9 @@ def off_the_path(boxes: np.ndarray, labels: np.ndarray, root: np.ndarray,
                  margin: float) -> np.ndarray:
     """(N,) mask of the boxes (N, 7) of labels (N,) that the root path (T, 3, floor at z = 0)
     leaves possible: every seat-class box, and the others whose footprint, shrunk by `margin` on
-    every side, the path does not cross while the pelvis is at least UPRIGHT_PELVIS_HEIGHT up.
+    every side, the path does not cross while the pelvis is at least UPRIGHT_PELVIS_HEIGHT up
+    (p2r_ros.core.skeleton; stooping to a cabinet or kneeling at an oven it drops below, closer to
+    the object than a standing person comes).
 
     A standing or walking person's pelvis never passes over a cabinet, a desk or a stove: the
     space it went through is free. Phantoms on real motion that uses no furniture (putting things

@@ -36,7 +36,7 @@ from p2r_ros.core.classes import CLASSES, class_index
 from p2r_ros.core.files import atomic_output, read_versioned_json
 from p2r_ros.core.geometry import pair_iou, wrap_angle
 from p2r_ros.core.layout import Box, Layout, Prediction
-from p2r_ros.core.skeleton import JOINT_INDEX
+from p2r_ros.core.skeleton import JOINT_INDEX, UPRIGHT_PELVIS_HEIGHT
 from p2r_ros.core.trajectory import Trajectory
 from p2r_ros.streaming.errors import MapError
 
@@ -46,9 +46,6 @@ MAP_FORMAT_VERSION = 1
 SQUARE_RATIO = 0.9
 # Sample spread at which a window's box counts half: about the centre error of a good box.
 SPREAD_SCALE_M = 0.1
-# The least standing pelvis height over the feet: a window spent seated has no standing frames to
-# measure the person's own by, and must not take sitting for walking.
-LEAST_STANDING_PELVIS_M = 0.7
 # Rounding room for the reach prefilter (_reachable), so that it never drops a frame the exact test takes.
 _REACH_SLACK_M = 1e-6
 _NS_PER_S = 1_000_000_000
@@ -272,7 +269,9 @@ class _BodyPath:
     def standing_m(self) -> float:
         """The person's standing pelvis height: the 95th percentile of the window's heights."""
         known = self.height[np.isfinite(self.height)]
-        return max(_percentile(known, 95.0) if len(known) else 0.0, LEAST_STANDING_PELVIS_M)
+        # At least an adult's upright height: a window spent seated has no standing frames to
+        # measure the person's own by, and must not take sitting for walking.
+        return max(_percentile(known, 95.0) if len(known) else 0.0, UPRIGHT_PELVIS_HEIGHT)
 
     def visits(self, rows: np.ndarray, settings: MapSettings,
                first: int = 0) -> dict[int, tuple[np.ndarray, np.ndarray]]:
