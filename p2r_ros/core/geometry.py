@@ -8,6 +8,8 @@ box_iou is exact (GEOS polygon clipping), aabb_iou is the cheaper hull IoU the o
 and nms suppresses with either.
 """
 
+import math
+
 import numpy as np
 import shapely
 
@@ -54,6 +56,14 @@ def wrap_angle(angle: np.ndarray | float) -> np.ndarray:
     """Wrap angles to (-pi, pi]."""
     wrapped = np.mod(np.asarray(angle, dtype=np.float64) + np.pi, 2.0 * np.pi) - np.pi
     return np.where(wrapped == -np.pi, np.pi, wrapped)
+
+
+def wrap_yaw(angle: float) -> float:
+    """wrap_angle of one float, in plain Python: the same (-pi, pi] value without numpy's cost for
+    a scalar (the scene map pays it for every box it fuses).
+    """
+    wrapped = (angle + math.pi) % (2.0 * math.pi) - math.pi
+    return math.pi if wrapped == -math.pi else wrapped
 
 
 def yaw_rotation(yaw: np.ndarray) -> np.ndarray:

@@ -34,7 +34,7 @@ import numpy as np
 
 from p2r_ros.core.classes import CLASSES, class_index
 from p2r_ros.core.files import atomic_output, read_versioned_json
-from p2r_ros.core.geometry import pair_iou, wrap_angle
+from p2r_ros.core.geometry import pair_iou, wrap_angle, wrap_yaw
 from p2r_ros.core.layout import Box, Layout, Prediction
 from p2r_ros.core.skeleton import JOINT_INDEX, UPRIGHT_PELVIS_HEIGHT
 from p2r_ros.core.trajectory import Trajectory
@@ -142,14 +142,6 @@ class MapUpdate:
     changed: bool = False
 
 
-def _wrap(angle: float) -> float:
-    """geometry.wrap_angle of one float, in plain Python: the same (-pi, pi] value without numpy's
-    cost for a scalar, which fold_yaw pays for every fused box.
-    """
-    wrapped = (angle + math.pi) % (2.0 * math.pi) - math.pi
-    return math.pi if wrapped == -math.pi else wrapped
-
-
 def fold_yaw(length: float, width: float, yaw: float, reference: float) -> tuple[float, float, float]:
     """The same rectangle written with its yaw nearest `reference`: (length, width, yaw).
 
@@ -164,7 +156,7 @@ def fold_yaw(length: float, width: float, yaw: float, reference: float) -> tuple
     if width > length:
         length, width, yaw = width, length, yaw + math.pi / 2
     step = math.pi / 2 if width >= SQUARE_RATIO * length else math.pi
-    turns = round(_wrap(reference - yaw) / step)
+    turns = round(wrap_yaw(reference - yaw) / step)
     if step < math.pi and turns % 2:
         length, width = width, length
     return length, width, yaw + turns * step

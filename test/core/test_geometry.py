@@ -19,11 +19,19 @@ from p2r_ros.core.geometry import (
     points_in_boxes,
     points_to_box_frames,
     wrap_angle,
+    wrap_yaw,
 )
 
 
 def cube(x=0.0, y=0.0, z=0.5, size=(1.0, 1.0, 1.0), yaw=0.0):
     return np.array([x, y, z, *size, yaw])
+
+
+def test_wrap_yaw_is_wrap_angle_for_one_float():
+    angles = np.r_[np.random.default_rng(3).uniform(-20.0, 20.0, 2000),
+                   [-math.pi, math.pi, 3 * math.pi, -3 * math.pi, 0.0, -0.0, 2 * math.pi]]
+    np.testing.assert_array_equal([wrap_yaw(float(a)) for a in angles], wrap_angle(angles))
+    assert wrap_yaw(-math.pi) == math.pi and isinstance(wrap_yaw(1.0), float)
 
 
 def test_corners_of_a_rotated_box_by_hand():
