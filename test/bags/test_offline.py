@@ -23,12 +23,14 @@ from p2r_ros.core.layout import Prediction
 from p2r_ros.core.resources import share_path
 from p2r_ros.core.trajectory import Trajectory
 from p2r_ros.messages.markers import layout_from_markers, scene_from_markers
+from p2r_ros.messages.poses import parse_pose_array
 from p2r_ros.messages.topics import GROUND_TRUTH_TOPIC, LAYOUT_TOPIC, SCENE_TOPIC
 from p2r_ros.messages.topics import RECORDED_POSES_TOPIC as POSES
 from p2r_ros.ros.node import P2RNode
 from p2r_ros.ros.replay import Replayer
-from p2r_ros.streaming.params import defaults
+from p2r_ros.streaming.params import defaults, make_settings, make_source, make_window
 from p2r_ros.streaming.scene_map import SceneMap
+from p2r_ros.streaming.stream import Job, LayoutStream, run_job
 
 SETTINGS = dict(window_s=20.0, min_window_s=5.0, inference_rate_hz=2.0, num_samples=3)
 SECONDS = 30
@@ -103,6 +105,24 @@ def test_a_pose_file_gets_the_windows_its_bag_gets(recording, sample_30hz, shipp
     assert result.map.to_dict() == bag_result.map.to_dict()
 
 
+def windows_ending_at(recording, stamps_ns, predictor, settings):
+    """The maximum-likelihood layout of the window the stream holds once every recorded pose up to
+    each of `stamps_ns` has arrived, by stamp: what a live node that received exactly those poses
+    publishes, whenever its tick fired.
+    """
+    stream = LayoutStream(predictor, make_source(settings), make_window(settings), make_settings(settings))
+    wanted, layouts = sorted(set(stamps_ns)), {}
+    for message in read_messages(recording, [POSES]):
+        stamp_ns, frame_id, points = parse_pose_array(message.raw)
+        while wanted and wanted[0] < stamp_ns:  # a stamp that is no pose's cannot be matched
+            wanted.pop(0)
+        stream.add(stamp_ns, frame_id, points)
+        if wanted and wanted[0] == stamp_ns:
+            job = Job(stream.window.trajectory(), stream.settings, with_samples=False)
+            layouts[wanted.pop(0)] = run_job(predictor, job).ml
+    return layouts
+
+
 def test_replayed_bag_gives_the_live_node_the_offline_layouts(ros_context, executor, recording,
                                                              shipped_predictor):
     # A low publish threshold, so that most windows of these 30 s have boxes to compare by.
@@ -126,14 +146,21 @@ def test_replayed_bag_gives_the_live_node_the_offline_layouts(ros_context, execu
     assert replayer.sent == 30 * SECONDS and node.counters()['accepted'] == 30 * SECONDS
     live = [layout_from_markers(m) for m in got]
     live = [layout for layout in live if layout.boxes]
-    matched = [layout for layout in live if layout.stamp_ns in by_stamp]
-    # The live timer fires at the same instants of bag time; only a pose arriving in the same
-    # instant as a tick can land on the other side of it.
-    assert len(live) >= 10 and len(matched) >= 0.7 * len(live)
-    for layout in matched:
-        expected = by_stamp[layout.stamp_ns]
-        assert [b.label for b in layout.boxes] == [b.label for b in expected.boxes]
-        np.testing.assert_allclose([b.center for b in layout.boxes], [b.center for b in expected.boxes],
+    assert len(live) >= 10
+    # The live timer fires at the offline ticks' instants of bag time, so most windows are the
+    # offline ones; on a loaded machine a tick can fire before the poses of its instant are taken,
+    # and its window then ends a pose or two earlier. Each live layout is the prediction on the
+    # poses up to its stamp, whichever those are.
+    assert sum(layout.stamp_ns in by_stamp for layout in live) >= 0.3 * len(live)
+    expected = windows_ending_at(recording, [layout.stamp_ns for layout in live], shipped_predictor,
+                                 values(**live_settings))
+    assert set(expected) == {layout.stamp_ns for layout in live}
+    for layout in live:
+        reference = expected[layout.stamp_ns]
+        if layout.stamp_ns in by_stamp:  # the offline run's own window
+            assert [b.label for b in by_stamp[layout.stamp_ns].boxes] == [b.label for b in reference.boxes]
+        assert [b.label for b in layout.boxes] == [b.label for b in reference.boxes]
+        np.testing.assert_allclose([b.center for b in layout.boxes], [b.center for b in reference.boxes],
                                    atol=1e-5)
     node.destroy_node()
 
