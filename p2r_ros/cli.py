@@ -351,7 +351,8 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument('--behaviour', type=int, choices=sorted(PROFILES), default=LATEST,
                      help='behaviour profile: 1 rebuilds the first datasets (every stop an '
                           'interaction), 2 adds pauses, varied seating and sparse rooms, 3 adds '
-                          'squats and high reaches, 4 exercise (kicks, throws, jogging) '
+                          'squats and high reaches, 4 exercise (kicks, throws, jogging), 5 soft '
+                          'knees, 6 sitting down and up with the pelvis over the feet '
                           f'(default {LATEST}; docs/DATASET.md)')
     gen.add_argument('--minutes', type=float, default=0.0,
                      help='each sequence a walk of this many minutes through its house, scripts '

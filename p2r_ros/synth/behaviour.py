@@ -15,7 +15,11 @@ Profile 4 is profile 3 with exercise at free spots (p2r_ros.synth.exercise: kick
 throws, stretches, jogging on the spot or round a circle), the sport and gym motion of real
 recordings that the earlier profiles never made and the model read as furniture use. Profile 5
 is profile 4 with people as they stand: knees soft by 6-30 degrees when standing and walking
-(real recordings stand at 20-30, the earlier profiles at 6).
+(real recordings stand at 20-30, the earlier profiles at 6). Profile 6 is profile 5 sitting as
+sit-to-stand studies describe: the pelvis stays over the feet until the knees have bent on the way
+down, and is forward over them again by half of the stand-up, rather than travelling back and up
+at the same pace as VirtualHome's characters do. It is not a replacement for profile 5: the demo
+trajectory sits the VirtualHome way, and the shipped model trains on both (docs/MODEL.md).
 
 Every profile stays exactly reproducible: its code paths draw the same random numbers as before
 the later profiles existed, so `--behaviour 1` or `2` rebuilds an old dataset byte for byte.
@@ -55,6 +59,10 @@ class Behaviour:
     sparse_room_p: float  # share of rooms that get only the least of every optional object
     furniture: int  # the key of the furniture table rooms draw from (synth.furniture.TABLES)
     stand_knee: tuple[float, float] = (0.1, 0.1)  # rad, a person's standing knee flexion, uniform
+    # Shares of a sit-down before the pelvis starts back over the seat, and of a stand-up by
+    # which it is forward over the feet again (0 and 0.85: back and down, forward and up together).
+    hip_delay: float = 0.0
+    hip_lead: float = 0.85
 
     @property
     def has_pauses(self) -> bool:
@@ -120,8 +128,11 @@ EXERCISING_HOUSEHOLD = dataclasses.replace(
 NATURAL_HOUSEHOLD = dataclasses.replace(
     EXERCISING_HOUSEHOLD, version=5, stand_knee=(0.1, 0.52))
 
+NATURAL_SITTING = dataclasses.replace(NATURAL_HOUSEHOLD, version=6, hip_delay=0.35, hip_lead=0.5)
+
 PROFILES: dict[int, Behaviour] = {b.version: b for b in (VIRTUALHOME, HOUSEHOLD, ACTIVE_HOUSEHOLD,
-                                                         EXERCISING_HOUSEHOLD, NATURAL_HOUSEHOLD)}
+                                                         EXERCISING_HOUSEHOLD, NATURAL_HOUSEHOLD,
+                                                         NATURAL_SITTING)}
 LATEST = max(PROFILES)
 
 

@@ -640,8 +640,10 @@ def _seated(body: Body, stance: Stance, spec: InteractionSpec, rng: np.random.Ge
     end_t = rise_at + up_s
     c = standing(body, stance, len(t))
     stand_root = c.root[0].copy()
-    # pelvis: back over the seat and down (down lags), then forward over the feet and up
-    go_xy = ramp(t, 0.0, seated_at) - ramp(t, rise_at, rise_at + 0.85 * up_s)
+    # pelvis: back over the seat and down (down lags, and with style.hip_delay so does back),
+    # then forward over the feet (by style.hip_lead of the stand-up) and up
+    go_xy = ramp(t, style.hip_delay * seated_at, seated_at) \
+        - ramp(t, rise_at, rise_at + style.hip_lead * up_s)
     go_z = ramp(t, 0.08 * down_s, seated_at) - ramp(t, rise_at + 0.15 * up_s, end_t)
     c.root = stand_root + np.column_stack([go_xy, go_xy, go_z]) * (pose['root'] - stand_root)
     sat = ramp(t, 0.0, seated_at) - ramp(t, rise_at, end_t)

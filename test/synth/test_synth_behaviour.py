@@ -13,6 +13,7 @@ from p2r_ros.synth.behaviour import (
     HOUSEHOLD,
     LATEST,
     NATURAL_HOUSEHOLD,
+    NATURAL_SITTING,
     VIRTUALHOME,
     behaviour,
 )
@@ -37,19 +38,19 @@ def household(tmp_path_factory):
 
 
 def test_the_latest_profile_is_the_default_and_unknown_ones_are_refused():
-    assert LATEST == 5 and default_options(1).behaviour == 5
+    assert LATEST == 6 and default_options(1).behaviour == 6
     assert behaviour(1) is VIRTUALHOME and behaviour(2) is HOUSEHOLD
     assert behaviour(3) is ACTIVE_HOUSEHOLD and behaviour(4) is EXERCISING_HOUSEHOLD
-    assert behaviour(5) is NATURAL_HOUSEHOLD
-    with pytest.raises(ValueError, match='unknown behaviour version 6; known: 1, 2, 3, 4, 5'):
-        default_options(1, behaviour_version=6)
+    assert behaviour(5) is NATURAL_HOUSEHOLD and behaviour(6) is NATURAL_SITTING
+    with pytest.raises(ValueError, match='unknown behaviour version 7; known: 1, 2, 3, 4, 5, 6'):
+        default_options(1, behaviour_version=7)
 
 
 def test_a_third_of_the_stops_use_nothing(household):
     manifest, samples = household
     stops = sum((stop_counts(s) for s in samples), Counter())
     assert manifest['stop_histogram'] == dict(stops)
-    assert manifest['behaviour'] == 5
+    assert manifest['behaviour'] == 6
     assert stops['pause'] >= (stops['interaction'] + stops['object'] + stops['pause']) / 3
 
 
@@ -143,6 +144,25 @@ def test_people_stand_with_knees_from_nearly_straight_to_soft(household):
                if (s.action == idle).sum() > 10]
     assert min(medians) < 12.0 and max(medians) > 24.0  # 6-30 degrees drawn per person
     assert all(4.0 < m < 36.0 for m in medians)
+
+
+def test_the_upright_pelvis_stays_over_the_feet_in_front_of_a_chair(household):
+    # Sitting down, the pelvis goes back over the seat once the knees have bent; standing up it
+    # is forward over the feet soon after seat-off. So within 0.12 m of a chair's centre it is
+    # never near standing height (in profiles 1-5 it is).
+    _, samples = household
+    sit, checked = ACTION_INDEX['sit'], 0
+    for s in samples:
+        for item, label in zip(s.target_items, s.target_labels, strict=True):
+            box = s.furniture_boxes[item]
+            if label != 'chair' or box[3] < STOOL_DEPTH:
+                continue
+            using = (s.active_item == item) & (s.action == sit)
+            pelvis = s.joints[using, PELVIS].astype(np.float64)
+            near = np.hypot(*(pelvis[:, :2] - box[:2]).T) < 0.12
+            assert (pelvis[near, 2] < 0.85 * s.joints[:, PELVIS, 2].max()).all()
+            checked += 1
+    assert checked >= 3
 
 
 def test_rooms_have_stools_low_benches_long_sofas_and_sparse_furnishing():
