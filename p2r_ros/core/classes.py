@@ -15,6 +15,11 @@ CLASS_INDEX: dict[str, int] = {name: i for i, name in enumerate(CLASSES)}
 # The classes people sit or lie on: what belongs under a seated pelvis.
 SEAT_CLASSES: frozenset[str] = frozenset({'bed', 'bench', 'chair', 'sofa', 'toilet'})
 
+# The seat classes the model may call a box only where a body sat or lay over it
+# (DecodeConfig.seat_evidence). Not the toilet: its lid is opened and closed standing, and the
+# model tells a toilet by that alone.
+RESTED_ON_CLASSES: frozenset[str] = SEAT_CLASSES - {'toilet'}
+
 # The classes whose objects stand on the floor: always in the generator's rooms (which put
 # faucets, microwaves and monitors on other furniture, and lamps and computers on either), and
 # almost always in homes. Decoding sets a box of these classes down on the floor when its bottom

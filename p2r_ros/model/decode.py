@@ -12,7 +12,12 @@ preprocessing put it) is set down on it, keeping its height (set_on_floor). Last
 a box of a class nobody sits or lies on (p2r_ros.core.classes.SEAT_CLASSES are the others) is
 dropped when the root path at standing height passes over its footprint shrunk by
 free_path_margin (off_the_path): where the upright pelvis went, no cabinet or stove stands,
-whereas a seat has the pelvis over it by its nature.
+whereas a seat has the pelvis over it by its nature. And with seat_evidence, before the class fit,
+a box labelled with a class that is sat or lain on (p2r_ros.core.classes.RESTED_ON_CLASSES) that
+no resting frame of the window (p2r_ros.model.posture) has the pelvis over, within
+seat_evidence_margin, cannot be of any seat class (unseated): its class probabilities are those
+of the other classes, renormalised, and its label the likeliest of them. A chair is where
+somebody sat; a low thing a bag was put down on, with nobody sitting, is more likely a cabinet.
 
 Thresholding before NMS instead of after (the official order) gives the same survivors and is
 cheaper: greedy NMS visits boxes by falling objectness, so a box is only ever suppressed by
@@ -31,7 +36,14 @@ from typing import ClassVar
 import numpy as np
 import torch
 
-from p2r_ros.core.classes import CLASS_INDEX, CLASSES, FLOOR_CLASSES, NUM_CLASSES, SEAT_CLASSES
+from p2r_ros.core.classes import (
+    CLASS_INDEX,
+    CLASSES,
+    FLOOR_CLASSES,
+    NUM_CLASSES,
+    RESTED_ON_CLASSES,
+    SEAT_CLASSES,
+)
 from p2r_ros.core.geometry import (
     boxes_near_points,
     check_iou_threshold,
@@ -46,6 +58,7 @@ from p2r_ros.model.p2rnet import BoxOutputs
 MODES: tuple[str, ...] = ('publish', 'evaluate')
 _ON_FLOOR = np.array([name in FLOOR_CLASSES for name in CLASSES])
 _SEATS = np.array([name in SEAT_CLASSES for name in CLASSES])
+_RESTED_ON = np.array([name in RESTED_ON_CLASSES for name in CLASSES])
 
 
 @dataclass(frozen=True)
@@ -63,6 +76,8 @@ class DecodeConfig(PresetSection):
     floor_gap: float  # m, set_on_floor's reach; 0 leaves every box where the network put it
     free_path: bool  # drop a non-seat box whose footprint the upright root path crosses (off_the_path)
     free_path_margin: float  # m the footprint shrinks by on every side for that test
+    seat_evidence: bool  # a box needs a resting body over it to be of a seat class (unseated)
+    seat_evidence_margin: float  # m the box grows by on every side for that test
     interaction_gate: bool  # objectness times the proposal's interaction evidence (evidence.py)
     objectness_scale: float  # calibration of the (gated) objectness: sigmoid(scale * logit + shift)
     objectness_shift: float
@@ -76,7 +91,7 @@ class DecodeConfig(PresetSection):
                              f'{self.max_size}')
         if self.size_templates < 1:
             raise ValueError(f'size_templates must be >= 1, got {self.size_templates}')
-        for name in ('root_margin', 'floor_gap', 'free_path_margin'):
+        for name in ('root_margin', 'floor_gap', 'free_path_margin', 'seat_evidence_margin'):
             if getattr(self, name) < 0.0:
                 raise ValueError(f'{name} must be >= 0, got {getattr(self, name)}')
         check_iou_threshold(self.nms_iou, 'nms_iou')
@@ -269,13 +284,16 @@ def passing_objectness(objectness_logits: torch.Tensor, evidence_logits: torch.T
 
 def decode_boxes(out: BoxOutputs, root: torch.Tensor, config: DecodeConfig,
                  mode: str = 'publish', threshold: float | None = None,
-                 sizes: np.ndarray | None = None) -> list[Detections]:
+                 sizes: np.ndarray | None = None,
+                 resting: torch.Tensor | None = None) -> list[Detections]:
     """Per-sample Detections of one hypothesis (or the ML layout) of a batch.
 
     root: (B, T, 3) the root trajectory the network saw (Encoding.root). threshold overrides the
     mode's objectness threshold (a box passes when its objectness is strictly greater). Boxes of
     proposals that fail it may be NaN (decode_samples' skipped proposals). sizes: the training
     targets' class_sizes, towards which boxes move by config.size_prior (None: they do not).
+    resting: (B, T) bool, the frames of root that sit or lie (Encoding.resting), for
+    config.seat_evidence (None: the posture is not known, and no box is unseated).
     """
     if sizes is not None and (np.ndim(sizes) != 3 or np.shape(sizes)[::2] != (NUM_CLASSES, 3)):
         raise ValueError(f'sizes must have shape ({NUM_CLASSES}, templates, 3), got {np.shape(sizes)}')
@@ -290,6 +308,10 @@ def decode_boxes(out: BoxOutputs, root: torch.Tensor, config: DecodeConfig,
     class_logits = _numpy(out.class_logits)  # softmaxed below for the few kept proposals only
     labels = out.labels.detach().cpu().numpy().astype(np.int64)
     roots = _numpy(root)
+    if resting is not None and tuple(resting.shape) != tuple(root.shape[:2]):
+        raise ValueError(f'resting must have shape {tuple(root.shape[:2])}, got {tuple(resting.shape)}')
+    rests = (resting.detach().cpu().numpy().astype(bool) if resting is not None and config.seat_evidence
+             else None)
     with np.errstate(over='ignore'):
         size = np.exp(log_size)
     in_range = ((size >= config.min_size) & (size <= config.max_size)).all(-1)
@@ -309,14 +331,20 @@ def decode_boxes(out: BoxOutputs, root: torch.Tensor, config: DecodeConfig,
         mine = np.flatnonzero((rows == i) & near)
         keep = mine[nms(candidates[mine], p_obj[i, slots[mine]], config.nms_iou, oriented=False)]
         kept_slots, boxes = slots[keep], candidates[keep]
+        probs, kept_labels = _softmax(class_logits[i, kept_slots]), labels[i, kept_slots]
+        if rests is not None:
+            kept_labels = unseated(boxes, kept_labels, probs, roots[i][rests[i]],
+                                   config.seat_evidence_margin)
         if mode == 'publish':
-            cls = labels[i, kept_slots]
+            cls = kept_labels
             copies = np.arange(len(kept_slots))
-        else:
+        else:  # a copy per class the box can be (an unseated box: none of the seats)
             cls = np.tile(np.arange(NUM_CLASSES), len(kept_slots))
             copies = np.repeat(np.arange(len(kept_slots)), NUM_CLASSES)
+            possible = probs[copies, cls] > 0.0
+            cls, copies = cls[possible], copies[possible]
         slot = kept_slots[copies]
-        score = p_obj[i, slot] * _softmax(class_logits[i, kept_slots])[copies, cls]
+        score = p_obj[i, slot] * probs[copies, cls]
         order = np.argsort(-score, kind='stable')
         result.append(Detections(boxes=boxes[copies][order], labels=cls[order],
                                  scores=score[order], objectness=p_obj[i, slot][order],
@@ -339,6 +367,33 @@ def decode_boxes(out: BoxOutputs, root: torch.Tensor, config: DecodeConfig,
         keep = [off_the_path(d.boxes, d.labels, roots[i], config.free_path_margin)
                 for i, d in enumerate(result)]
     return [d.rows(k) for d, k in zip(result, keep, strict=True)]
+
+
+def unseated(boxes: np.ndarray, labels: np.ndarray, probs: np.ndarray, resting_root: np.ndarray,
+             margin: float) -> np.ndarray:
+    """The labels (N,) of boxes (N, 7) once those of a RESTED_ON_CLASSES label that no resting
+    root position (R, 3) lies in, grown by `margin`, are unseated: their rows of probs (N, C) are
+    set, in place, to the other classes' probabilities renormalised, and their label to the
+    likeliest of those.
+
+    Nobody sits on a chair without the body saying so: the thighs flat and the pelvis over the
+    seat (p2r_ros.model.posture). Real motion with no furniture gets chairs where the person put
+    something on the floor or walked past, and the model's chairs, benches and sofas where
+    something was only put down are the objects' locations with a guessed class. A box unseated
+    is kept where it is, as the likeliest other class: the free path (off_the_path) then judges
+    it as one. The margin forgives a box drawn a little off the seat and the window's resampled
+    frames that average the moments of sitting down.
+    """
+    vacant = _RESTED_ON[labels]
+    if vacant.any() and len(resting_root):
+        vacant[vacant] = ~boxes_near_points(resting_root, boxes[vacant], margin=margin)
+    if not vacant.any():
+        return labels
+    others = probs[vacant] * ~_SEATS
+    probs[vacant] = others / np.maximum(others.sum(axis=1, keepdims=True), 1e-12)
+    labels = labels.copy()
+    labels[vacant] = probs[vacant].argmax(axis=1)
+    return labels
 
 
 def off_the_path(boxes: np.ndarray, labels: np.ndarray, root: np.ndarray,

@@ -34,6 +34,7 @@ from p2r_ros.model.evidence import InteractionEvidence
 from p2r_ros.model.layers import fold_sequential
 from p2r_ros.model.mixture import BoxDecoders
 from p2r_ros.model.points import gather
+from p2r_ros.model.posture import resting_frames
 from p2r_ros.model.proposals import Proposals
 from p2r_ros.model.voting import Voting
 
@@ -46,6 +47,8 @@ class Encoding:
     """
 
     root: torch.Tensor  # (B, T, 3) root (pelvis) trajectory, for decoding's far-box test
+    resting: torch.Tensor  # (B, T) bool: frames that sit or lie on something, for decoding's
+                           # seat evidence (posture.resting_frames)
     seed_index: torch.Tensor  # (B, M) frame of each seed
     seed_skeleton: torch.Tensor  # (B, M, J, 3) joints at the seed frames, for vote targets
     vote_xyz: torch.Tensor  # (B, M, 3)
@@ -130,7 +133,8 @@ class P2RNet(PoseEncoder, Voting, Proposals, InteractionEvidence, BoxDecoders):
         objectness_logits, class_logits = self.objectness_and_class(proposal)
         interaction_logits = self.frame_interaction(features)
         return Encoding(
-            root=root, seed_index=seeds, seed_skeleton=gather(joints, seeds),
+            root=root, resting=resting_frames(joints, mask), seed_index=seeds,
+            seed_skeleton=gather(joints, seeds),
             vote_xyz=vote_xyz, proposal_index=picks, proposal_xyz=centres,
             center_scores=self.center.mode_scores(proposal),
             size_scores=self.size.mode_scores(proposal),

@@ -54,11 +54,13 @@ def detect(model: P2RNet, examples: list[dict], decode_config: DecodeConfig,
     for batch in tqdm(_batches(examples, batch_size, device), total=total, disable=not progress,
                       desc='evaluate', leave=False):
         enc = model.encode(batch['joints'], batch['mask'])
-        ml.extend(decode_boxes(model.decode_ml(enc), enc.root, decode_config, 'evaluate', sizes=sizes))
+        ml.extend(decode_boxes(model.decode_ml(enc), enc.root, decode_config, 'evaluate', sizes=sizes,
+                               resting=enc.resting))
         if hypotheses:
             for h, out in enumerate(model.decode_samples(enc, hypotheses, generator)):
-                sampled_eval[h].extend(decode_boxes(out, enc.root, decode_config, 'evaluate', sizes=sizes))
-                sampled_pub[h].extend(decode_boxes(out, enc.root, decode_config, 'publish', sizes=sizes))
+                for mode, found in (('evaluate', sampled_eval[h]), ('publish', sampled_pub[h])):
+                    found.extend(decode_boxes(out, enc.root, decode_config, mode, sizes=sizes,
+                                              resting=enc.resting))
     return ml, sampled_eval, sampled_pub
 
 

@@ -4,27 +4,23 @@ A trajectory without ground truth, such as the Pose2Room paper's demo, can still
 stop: where the person stops they use something, and a seated stop calls for a seat-class box
 under the pelvis. A stop is the pelvis moving slower than a speed for at least a minimum time;
 each stop's mean pelvis position is compared with every box's footprint. A stop is seated when
-the person sits through most of it: both thighs within 35 degrees of horizontal and the trunk
-within 35 degrees of vertical (a crouched reach has its trunk bent forward 40 degrees and more;
-standing has the thighs near vertical).
+the person sits through most of it (p2r_ros.model.posture.sitting_frames: both thighs within 35
+degrees of horizontal, the trunk within 35 degrees of vertical).
 """
 
 from dataclasses import dataclass
 
 import numpy as np
+import torch
 
 from p2r_ros.core.classes import SEAT_CLASSES
 from p2r_ros.core.geometry import distance_to_boxes
 from p2r_ros.core.layout import Box, Layout
-from p2r_ros.core.skeleton import JOINT_INDEX, ROOT
+from p2r_ros.core.skeleton import ROOT
 from p2r_ros.core.trajectory import Trajectory
+from p2r_ros.model.posture import sitting_frames
 
-SEATED_THIGH = np.radians(35.0)  # thighs at most this far from horizontal
-SEATED_TRUNK = np.radians(35.0)  # trunk at most this far from vertical
 UNDER_PELVIS = 0.1  # m: a box's footprint this near the mean pelvis is under it
-_HIPS = [JOINT_INDEX['left_hip'], JOINT_INDEX['right_hip']]
-_KNEES = [JOINT_INDEX['left_knee'], JOINT_INDEX['right_knee']]
-_NECK = JOINT_INDEX['neck']
 
 
 def stops(pelvis: np.ndarray, fps: float, speed: float, min_stop: float) -> list[tuple[int, int]]:
@@ -38,11 +34,7 @@ def stops(pelvis: np.ndarray, fps: float, speed: float, min_stop: float) -> list
 
 def seated(joints: np.ndarray) -> np.ndarray:
     """(T,) bool: frames of joints (T, 22, 3) that sit (see the module docstring)."""
-    thigh = joints[:, _KNEES] - joints[:, _HIPS]
-    down = np.arctan2(-thigh[..., 2], np.linalg.norm(thigh[..., :2], axis=-1))
-    trunk = joints[:, _NECK] - joints[:, ROOT]
-    lean = np.arctan2(np.linalg.norm(trunk[:, :2], axis=-1), trunk[:, 2])
-    return (np.abs(down) <= SEATED_THIGH).all(axis=1) & (lean <= SEATED_TRUNK)
+    return sitting_frames(torch.from_numpy(np.asarray(joints, dtype=np.float64))).numpy()
 
 
 def footprint_distances(point: np.ndarray, boxes: np.ndarray) -> np.ndarray:

@@ -8,7 +8,7 @@ import pytest
 import torch
 from hand_made import synthetic_batch
 
-from p2r_ros.core.classes import CLASS_INDEX, NUM_CLASSES
+from p2r_ros.core.classes import CLASS_INDEX, NUM_CLASSES, SEAT_CLASSES
 from p2r_ros.model import BoxOutputs, DecodeConfig, decode_boxes
 from p2r_ros.model.decode import (
     class_sizes,
@@ -131,6 +131,48 @@ def test_free_path_drops_boxes_of_non_seat_classes_on_the_root_path():
     assert sorted(det.label_names) == sorted(['bed', 'bench', 'chair', 'sofa', 'toilet'])
     with pytest.raises(ValueError, match='free_path_margin'):
         dataclasses.replace(config, free_path_margin=-0.1)
+
+
+def test_seat_evidence_unseats_chairs_nobody_sat_on():
+    config = DecodeConfig.from_preset('small')
+    assert config.seat_evidence and config.seat_evidence_margin == 0.3
+    out, root = _one_proposal('chair')  # at x = 2 on the path, the person walking upright
+    out.class_logits[0, 0, CLASS_INDEX['cabinet']] = 2.0  # the likeliest class after the seats
+    out.class_logits[0, 0, CLASS_INDEX['sofa']] = 2.5
+    walking = torch.zeros(1, 50, dtype=torch.bool)
+    sat = walking.clone()
+    sat[0, 24] = True  # x = 1.96: the pelvis over the chair in a sitting frame
+    aside = walking.clone()
+    aside[0, 37] = True  # x = 3.02: sat 0.62 m from the chair's centre, 0.22 m past its margin
+    [kept] = decode_boxes(out, root, config, resting=sat)
+    assert kept.label_names == ['chair']
+    assert kept.scores[0] == pytest.approx(0.9 * _softmax_of(out)[CLASS_INDEX['chair']], rel=1e-6)
+    for resting in (walking, aside):
+        [det] = decode_boxes(out, root, config, resting=resting)
+        # Kept where it is, of the likeliest class that is not a seat (the sofa is one too), its
+        # score that class's share of the other classes; the free path then judges it: the
+        # upright pelvis went through it.
+        assert len(det) == 0
+        [det] = decode_boxes(out, root, dataclasses.replace(config, free_path=False), resting=resting)
+        others = _softmax_of(out) * ~np.isin(np.arange(NUM_CLASSES), [CLASS_INDEX[c] for c in SEAT_CLASSES])
+        assert det.label_names == ['cabinet']
+        assert det.scores[0] == pytest.approx(0.9 * others[CLASS_INDEX['cabinet']] / others.sum(), rel=1e-6)
+        [ev] = decode_boxes(out, root, dataclasses.replace(config, free_path=False), mode='evaluate',
+                            resting=resting)
+        assert len(ev) == NUM_CLASSES - len(SEAT_CLASSES) and not set(ev.label_names) & SEAT_CLASSES
+    # Without posture, or with the test off, nothing is unseated; a toilet is never tested.
+    untested = dataclasses.replace(config, seat_evidence=False)
+    for found in (decode_boxes(out, root, config)[0], decode_boxes(out, root, untested, resting=walking)[0]):
+        assert found.label_names == ['chair']
+    assert decode_boxes(*_one_proposal('toilet'), config, resting=walking)[0].label_names == ['toilet']
+    with pytest.raises(ValueError, match='resting must have shape'):
+        decode_boxes(out, root, config, resting=walking[:, :10])
+    with pytest.raises(ValueError, match='seat_evidence_margin'):
+        dataclasses.replace(config, seat_evidence_margin=-0.1)
+
+
+def _softmax_of(out):
+    return torch.softmax(out.class_logits[0, 0].double(), -1).numpy()
 
 
 def test_decode_evaluate_emits_per_class_copies():

@@ -1,0 +1,66 @@
+"""Posture: which frames sit or lie on something above the floor."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from p2r_ros.core.skeleton import JOINT_INDEX, NUM_JOINTS
+from p2r_ros.model.posture import RESTING_PELVIS_HEIGHT, resting_frames, sitting_frames
+
+
+def _pose(pelvis_z: float, thigh_deg: float, trunk_deg: float) -> np.ndarray:
+    """A body facing +x: thighs `thigh_deg` below horizontal (90: standing), the trunk
+    `trunk_deg` from vertical, leaning forward (90: flat)."""
+    joints = np.zeros((NUM_JOINTS, 3))
+    joints[:, 2] = pelvis_z
+    thigh = math.radians(thigh_deg)
+    for side, y in (('left', 0.1), ('right', -0.1)):
+        joints[JOINT_INDEX[f'{side}_hip']] = [0.0, y, pelvis_z - 0.05]
+        joints[JOINT_INDEX[f'{side}_knee']] = [0.42 * math.cos(thigh), y,
+                                               pelvis_z - 0.05 - 0.42 * math.sin(thigh)]
+    trunk = math.radians(trunk_deg)
+    joints[JOINT_INDEX['neck']] = [0.5 * math.sin(trunk), 0.0, pelvis_z + 0.5 * math.cos(trunk)]
+    return joints
+
+
+CASES = {  # pose: (sits, rests on something)
+    'sitting on a chair': (_pose(0.55, 5, 10), True, True),
+    'reclined on a sofa': (_pose(0.5, 15, -30), True, True),
+    'perched on a bar stool': (_pose(0.85, 30, 5), True, True),
+    'lying on a bed': (_pose(0.6, 5, 85), False, True),
+    'standing': (_pose(0.95, 85, 0), False, False),
+    'bending forward from standing': (_pose(0.9, 85, 88), False, False),
+    'squatting, the trunk forward': (_pose(0.45, 10, 55), False, False),
+    'sitting on the floor': (_pose(0.12, 0, 10), True, False),
+    'lying on the floor': (_pose(0.1, 0, 90), False, False),
+}
+
+
+def test_frames_sit_or_rest_by_thighs_trunk_and_pelvis_height():
+    joints = torch.from_numpy(np.stack([pose for pose, _, _ in CASES.values()]))
+    sits, rests = sitting_frames(joints).tolist(), resting_frames(joints).tolist()
+    for name, (_, sit, rest), got_sit, got_rest in zip(CASES, CASES.values(), sits, rests,
+                                                      strict=True):
+        assert (got_sit, got_rest) == (sit, rest), name
+    assert 0.12 < RESTING_PELVIS_HEIGHT < 0.3  # the lowest benches seat the pelvis at 0.3 m
+
+
+def test_batches_keep_their_shape_and_missing_joints_do_not_rest():
+    sitting = torch.from_numpy(CASES['sitting on a chair'][0])
+    joints = sitting.expand(2, 5, NUM_JOINTS, 3).clone()
+    mask = torch.ones(2, 5, NUM_JOINTS, dtype=torch.bool)
+    mask[1, 3, JOINT_INDEX['left_knee']] = False  # filled in somewhere, not seen
+    mask[0, 2, JOINT_INDEX['left_wrist']] = False  # a wrist says nothing about sitting
+    rests = resting_frames(joints, mask)
+    assert rests.shape == (2, 5) and rests.dtype == torch.bool
+    assert rests.sum() == 9 and not rests[1, 3]
+    assert resting_frames(joints).all()
+
+
+@pytest.mark.parametrize('trunk_deg, rests', [(34.0, True), (36.0, False), (61.0, True), (59.0, False)])
+def test_the_trunk_limits_are_those_of_sitting_and_lying(trunk_deg, rests):
+    # Within 35 degrees of vertical it sits, within 30 of horizontal it lies, between it does neither.
+    pose = torch.from_numpy(_pose(0.55, 5, trunk_deg))
+    assert bool(resting_frames(pose)) is rests
