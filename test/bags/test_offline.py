@@ -307,29 +307,41 @@ def test_worker_processes_give_the_single_process_output(tmp_path, recording, sh
         process_bag(recording, POSES, shipped_predictor, values(), workers=0)
 
 
-def assert_close(a, b, tol=1e-5, where='') -> None:
-    """a == b, floats within tol: ROS messages field by field, mappings, sequences, scalars."""
+def far_floats(a, b, tol=1e-5, where='') -> list[tuple[str, float]]:
+    """The float fields of a and b (ROS messages field by field, mappings, sequences, scalars)
+    further apart than tol, as (where, difference); everything else must be equal.
+    """
     if hasattr(a, 'get_fields_and_field_types'):
         assert type(a) is type(b), where
-        for name in a.get_fields_and_field_types():
-            assert_close(getattr(a, name), getattr(b, name), tol, f'{where}.{name}')
-    elif isinstance(a, dict):
+        return [f for name in a.get_fields_and_field_types()
+                for f in far_floats(getattr(a, name), getattr(b, name), tol, f'{where}.{name}')]
+    if isinstance(a, dict):
         assert a.keys() == b.keys(), where
-        for key in a:
-            assert_close(a[key], b[key], tol, f'{where}[{key!r}]')
-    elif isinstance(a, list | tuple | array.array | np.ndarray):
+        return [f for key in a for f in far_floats(a[key], b[key], tol, f'{where}[{key!r}]')]
+    if isinstance(a, list | tuple | array.array | np.ndarray):
         assert len(a) == len(b), where
-        for i, (x, y) in enumerate(zip(a, b, strict=True)):
-            assert_close(x, y, tol, f'{where}[{i}]')
-    elif isinstance(a, float | np.floating):
-        assert abs(a - b) <= tol, f'{where}: {a} != {b}'
-    else:
-        assert a == b, f'{where}: {a!r} != {b!r}'
+        return [f for i, (x, y) in enumerate(zip(a, b, strict=True))
+                for f in far_floats(x, y, tol, f'{where}[{i}]')]
+    if isinstance(a, float | np.floating):
+        return [(where, abs(a - b))] if abs(a - b) > tol else []
+    assert a == b, f'{where}: {a!r} != {b!r}'
+    return []
+
+
+def assert_close(a, b, tol=1e-5, where='') -> None:
+    """a == b, floats within tol (far_floats)."""
+    far = far_floats(a, b, tol, where)
+    assert not far, far[:5]
 
 
 def test_batched_windows_give_the_outputs_of_one_window_at_a_time(tmp_path, shipped_predictor):
     """Batches of ticks through the encoder: the same layouts, bag messages and scene map, equal
     up to float rounding (batched matrix products sum in another order), on a real recording.
+
+    A sampled box draws its mixture mode by comparing a uniform number with the modes' cumulative
+    probabilities, so where the number falls within rounding of a boundary, the other batch size
+    takes the neighbouring mode: a few centimetres off, the class and the rest the same. The
+    sampled layouts, and the scene map they feed, may hold a few such boxes; the ML layouts none.
     """
     bag = share_path('examples', 'bedroom_30hz.mcap')
     one, by_one = run_collecting(bag, POSES, shipped_predictor, defaults(), out_bag=tmp_path / '1.mcap',
@@ -337,16 +349,22 @@ def test_batched_windows_give_the_outputs_of_one_window_at_a_time(tmp_path, ship
     many, by_many = run_collecting(bag, POSES, shipped_predictor, defaults(), out_bag=tmp_path / '8.mcap',
                                    progress=False, batch=8)
     assert [t for t, _ in by_one] == [t for t, _ in by_many] and len(by_one) > 100
-    assert_close([p.to_dict() for _, p in by_one], [p.to_dict() for _, p in by_many])
+    predictions = [[p.to_dict() for _, p in by] for by in (by_one, by_many)]
+    assert_close(*[[{k: v for k, v in p.items() if k != 'samples'} for p in ps] for ps in predictions])
     assert one.counters == many.counters
-    assert_close(one.map.to_dict(), many.map.to_dict())
+    other_mode = far_floats(*[[p['samples'] for p in ps] for ps in predictions])
+    sampled_boxes = sum(len(s.boxes) for _, p in by_one for s in p.samples)
+    assert len(other_mode) <= 7 * max(1, sampled_boxes // 1000) and all(d < 0.1 for _, d in other_mode)
     written = [list(read_messages(tmp_path / name)) for name in ('1.mcap', '8.mcap')]
     assert [(m.topic, m.log_time_ns) for m in written[0]] == [(m.topic, m.log_time_ns) for m in written[1]]
     for a, b in zip(*written, strict=True):
-        if a.topic.startswith('/p2r/'):
+        if a.topic == '/' + LAYOUT_TOPIC:
             assert_close(a.decode(), b.decode(), where=a.topic)
+        elif a.topic.startswith('/p2r/'):  # the samples and the map that fuses them
+            assert all(d < 0.1 for _, d in far_floats(a.decode(), b.decode(), where=a.topic))
         else:
             assert a.raw == b.raw  # the recording's own messages, copied byte for byte
+    assert all(d < 0.1 for _, d in far_floats(one.map.to_dict(), many.map.to_dict()))
     with pytest.raises(ValueError, match='batch'):
         process_bag(bag, POSES, shipped_predictor, defaults(), batch=0)
 
