@@ -92,6 +92,25 @@ def slot_hits(detections: Sequence[Detections], ground_truth: Sequence[GroundTru
     return box_hits(slots, ground_truth, iou_threshold, class_agnostic=True)
 
 
+def _logit_design(p: np.ndarray) -> np.ndarray:
+    """(N, 2) [logit(p), 1] of scores clipped off 0 and 1: the logistic map's inputs."""
+    clipped = np.clip(p, 1e-6, 1 - 1e-6)
+    return np.column_stack([np.log(clipped) - np.log1p(-clipped), np.ones_like(clipped)])
+
+
+def _log_loss_sum(design: np.ndarray, hits: np.ndarray, params: np.ndarray) -> float:
+    z = design @ params
+    return float(np.sum(np.logaddexp(0.0, z) - hits * z))
+
+
+def mean_log_loss(p: np.ndarray, hits: np.ndarray, scale: float = 1.0, shift: float = 0.0) -> float:
+    """The mean negative log-likelihood of hits under sigmoid(scale * logit(p) + shift): what
+    fit_calibration minimises, so the fitted map's is never above the identity's (1, 0).
+    """
+    p, hits = np.asarray(p, dtype=np.float64), np.asarray(hits, dtype=np.float64)
+    return _log_loss_sum(_logit_design(p), hits, np.array([scale, shift])) / max(len(p), 1)
+
+
 def fit_calibration(p: np.ndarray, hits: np.ndarray, iterations: int = 50) -> tuple[float, float]:
     """(scale, shift) of the logistic map sigmoid(scale * logit(p) + shift) that best predicts
     hits from p (maximum likelihood, Newton's method; Platt scaling on the logit).
@@ -104,12 +123,10 @@ def fit_calibration(p: np.ndarray, hits: np.ndarray, iterations: int = 50) -> tu
         raise ValueError(f'need two (N,) arrays with N >= 2, got {p.shape} and {hits.shape}')
     if hits.min() == hits.max():
         raise ValueError('calibration needs boxes that are real and boxes that are not')
-    clipped = np.clip(p, 1e-6, 1 - 1e-6)
-    design = np.column_stack([np.log(clipped) - np.log1p(-clipped), np.ones_like(clipped)])
+    design = _logit_design(p)
 
     def nll(params: np.ndarray) -> float:
-        z = design @ params
-        return float(np.sum(np.logaddexp(0.0, z) - hits * z))
+        return _log_loss_sum(design, hits, params)
 
     params = np.array([1.0, 0.0])
     for _ in range(iterations):  # Newton's method, each step halved until the likelihood rises

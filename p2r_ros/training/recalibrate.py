@@ -19,7 +19,7 @@ from p2r_ros.inference.checkpoint import checkpoint_paths, load_checkpoint, save
 from p2r_ros.inference.predictor import Predictor
 from p2r_ros.model.decode import calibrate
 from p2r_ros.training.augment import AugmentConfig
-from p2r_ros.training.calibration import Reliability, fit_calibration, reliability, slot_hits
+from p2r_ros.training.calibration import Reliability, fit_calibration, mean_log_loss, reliability, slot_hits
 from p2r_ros.training.evaluation import detect, evaluation_examples, ground_truth
 from p2r_ros.training.validation import load_part
 
@@ -50,7 +50,9 @@ def calibrate_checkpoint(checkpoint: str | Path, data: str | Path, out: str | Pa
     record = {'data': str(data), 'split': split, 'every': every, 'window_s': window_s,
               'sequences': len(samples), 'proposals': int(kept.sum()), 'iou': IOU,
               'min_objectness': MIN_OBJECTNESS, 'scale': scale, 'shift': shift,
-              'ece_before': before.ece, 'ece_after': after.ece}
+              'ece_before': before.ece, 'ece_after': after.ece,
+              'log_loss_before': mean_log_loss(p[kept], hits[kept]),
+              'log_loss_after': mean_log_loss(p[kept], hits[kept], scale, shift)}
     tensors, meta = load_checkpoint(checkpoint)
     # save_checkpoint writes the format fields and the tensors' hash itself.
     meta = {k: v for k, v in meta.items()

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from p2r_ros.model.decode import Detections, calibrate
-from p2r_ros.training.calibration import box_hits, fit_calibration, reliability, slot_hits
+from p2r_ros.training.calibration import box_hits, fit_calibration, mean_log_loss, reliability, slot_hits
 from p2r_ros.training.metrics import GroundTruth, ScoredBoxes
 
 
@@ -46,6 +46,11 @@ def test_the_fitted_map_recovers_a_known_miscalibration():
     scale, shift = fit_calibration(p, real)
     assert scale == pytest.approx(0.5, abs=0.03) and shift == pytest.approx(-0.7, abs=0.05)
     assert reliability(calibrate(p, scale, shift), real).ece < 0.02 < reliability(p, real).ece
+    # What the fit minimises: the mean log loss, here below the identity's and any other map's.
+    fitted = mean_log_loss(p, real, scale, shift)
+    assert fitted < mean_log_loss(p, real) and fitted < mean_log_loss(p, real, scale * 1.1, shift)
+    assert mean_log_loss(np.array([0.8, 0.25]), np.array([True, False])) == \
+        pytest.approx(-(np.log(0.8) + np.log(0.75)) / 2)
     # Already calibrated scores keep their map: the identity.
     honest = rng.random(len(p)) < p
     scale, shift = fit_calibration(p, honest)

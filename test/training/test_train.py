@@ -197,7 +197,10 @@ def test_calibrate_writes_a_checkpoint_with_the_fitted_map(tiny_data, tmp_path, 
     assert record['split'] == 's1/train' and record['window_s'] == 120.0 and record['proposals'] > 0
     assert (meta['decode']['objectness_scale'], meta['decode']['objectness_shift']) == (
         record['scale'], record['shift'])
-    assert record['ece_after'] <= record['ece_before']
+    # The fit maximises the likelihood from the identity map on: its log loss never rises. The
+    # binned ECE usually falls too, but on 24 sequences of already well-ranked scores it may not.
+    assert record['log_loss_after'] <= record['log_loss_before'] + 1e-12
+    assert 0.0 <= record['ece_after'] < 0.3 and 0.0 <= record['ece_before'] < 0.3
     calibrated = Predictor.load(out)
     assert calibrated.decode_config.objectness_scale == record['scale']
     # The same tensors: only what a score means has moved.
