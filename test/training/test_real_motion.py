@@ -3,8 +3,8 @@
 examples/real_motion holds 34 clips of real motion capture (HDM05, CMU) in which nobody touches
 furniture, 7.2 minutes in all; every box the model publishes on them (objectness above the
 publish threshold) is a phantom. The target is at most 0.2 phantom boxes per minute; the shipped
-weights publish 3.77 over all clips and 1.38 on the five long files, the only ones as long as
-the node's shortest window (without the decoder's free-path test: 5.17 and 2.76), so the test
+weights publish 2.38 over all clips and 0.52 on the five long files, the only ones as long as
+the node's shortest window (without the decoder's seat evidence: 3.50 and 0.69), so the test
 holds the measured levels as guards against regressions until the target is met (docs/MODEL.md,
 "On real people"). The Pose2Room demo trajectory (the paper's simulator) sits twice.
 """
@@ -22,8 +22,8 @@ from p2r_ros.training.stops import read_stops
 
 CLIPS = sorted((Path(__file__).parents[2] / 'examples' / 'real_motion').glob('*.npz'))
 TARGET_PHANTOMS_PER_MINUTE = 0.2
-PHANTOM_GUARD_PER_MINUTE = 4.2  # the shipped weights: 3.77
-LONG_PHANTOM_GUARD_PER_MINUTE = 1.6  # the shipped weights: 1.38
+PHANTOM_GUARD_PER_MINUTE = 2.7  # the shipped weights: 2.38
+LONG_PHANTOM_GUARD_PER_MINUTE = 0.7  # the shipped weights: 0.52 (3 boxes; 4 would be 0.69)
 
 
 @pytest.fixture(scope='module')
