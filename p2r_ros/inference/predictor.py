@@ -17,7 +17,7 @@ from p2r_ros.core.layout import Layout, Prediction
 from p2r_ros.core.trajectory import Trajectory
 from p2r_ros.inference.checkpoint import load_checkpoint, model_tensors
 from p2r_ros.inference.errors import CheckpointError
-from p2r_ros.inference.preprocess import model_input
+from p2r_ros.inference.preprocess import model_frame_s, model_input
 from p2r_ros.model import (
     BoxOutputs,
     DecodeConfig,
@@ -126,9 +126,11 @@ class Predictor:
             inputs.append(model_input(traj.joints, traj.mask, traj.times_s, self.num_frames,
                                       floor=floor))
         joints, masks, offsets = zip(*inputs, strict=True)
+        frame_s = torch.tensor([model_frame_s(traj.times_s, self.num_frames) for traj in trajs])
         with torch.no_grad():
             enc = self.network.encode(torch.from_numpy(np.stack(joints)).to(self.device),
-                                      torch.from_numpy(np.stack(masks)).to(self.device))
+                                      torch.from_numpy(np.stack(masks)).to(self.device),
+                                      frame_s.to(self.device))
         return enc, list(offsets)
 
     def _layouts(self, out: BoxOutputs, root: torch.Tensor, resting: torch.Tensor,

@@ -114,6 +114,13 @@ def frame_picks(times_s: np.ndarray, num_frames: int) -> np.ndarray:
     return np.where(uniform - times_s[before] <= times_s[after] - uniform, before, after)
 
 
+def model_frame_s(times_s: np.ndarray, num_frames: int) -> float:
+    """Seconds between the model frames a window's stamps `times_s` are resampled to (model_input
+    spreads num_frames evenly from the first stamp to the last).
+    """
+    return float(times_s[-1] - times_s[0]) / (num_frames - 1)
+
+
 def model_input(
     joints: np.ndarray, mask: np.ndarray, times_s: np.ndarray, num_frames: int,
     floor: float | None = None,

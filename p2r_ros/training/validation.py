@@ -13,7 +13,7 @@ from dataclasses import replace
 import numpy as np
 
 from p2r_ros.inference.predictor import Predictor
-from p2r_ros.inference.preprocess import model_input, resample_uniform
+from p2r_ros.inference.preprocess import model_frame_s, model_input, resample_uniform
 from p2r_ros.model import Detections
 from p2r_ros.training.augment import AugmentConfig, pad_ground_truth
 from p2r_ros.training.data import Sample, open_dataset
@@ -96,7 +96,8 @@ def tracker_example(sample: Sample, rate: float, noise_m: float, num_frames: int
     model_joints, mask, offset = model_input(joints, np.ones(joints.shape[:2], dtype=bool), times, num_frames)
     boxes = sample.target_boxes.astype(np.float64)
     boxes[:, :3] -= offset
-    return {'joints': model_joints, 'mask': mask, **pad_ground_truth(boxes, sample.target_class_ids)}
+    return {'joints': model_joints, 'mask': mask, 'frame_s': np.float64(model_frame_s(times, num_frames)),
+            **pad_ground_truth(boxes, sample.target_class_ids)}
 
 
 def ml_detections(predictor: Predictor, examples: list[dict[str, np.ndarray]]) -> list[Detections]:

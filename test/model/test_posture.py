@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from p2r_ros.core.skeleton import JOINT_INDEX, NUM_JOINTS
-from p2r_ros.model.posture import RESTING_PELVIS_HEIGHT, resting_frames, sitting_frames
+from p2r_ros.model.posture import RESTING_PELVIS_HEIGHT, RESTING_S, resting_frames, sitting_frames
 
 
 def _pose(pelvis_z: float, thigh_deg: float, trunk_deg: float) -> np.ndarray:
@@ -64,3 +64,35 @@ def test_the_trunk_limits_are_those_of_sitting_and_lying(trunk_deg, rests):
     # Within 35 degrees of vertical it sits, within 30 of horizontal it lies, between it does neither.
     pose = torch.from_numpy(_pose(0.55, 5, trunk_deg))
     assert bool(resting_frames(pose)) is rests
+
+
+def test_resting_counts_only_runs_that_last_a_second():
+    # Per window, the seconds per frame: a 0.7 s squat bottom is not a sit, 1 s and more is.
+    sitting = torch.from_numpy(CASES['sitting on a chair'][0])
+    standing = torch.from_numpy(CASES['standing'][0])
+    seven = [2 <= t < 9 for t in range(16)]  # frames 2-8
+    two = [12 <= t < 14 for t in range(16)]  # frames 12-13
+    joints = torch.stack([sitting if a or b else standing for a, b in zip(seven, two, strict=True)])
+    batch = joints.expand(3, 16, NUM_JOINTS, 3)
+    rests = resting_frames(batch, frame_s=torch.tensor([0.1, 0.5, 0.05]))
+    both = [a or b for a, b in zip(seven, two, strict=True)]
+    assert not rests[0].any()  # 0.7 s and 0.2 s: neither
+    assert rests[1].tolist() == both  # 3.5 s and 1 s: both
+    assert not rests[2].any()
+    assert resting_frames(joints, frame_s=0.2).tolist() == seven  # 1.4 s, and 0.4 s
+    assert resting_frames(joints).tolist() == both  # no time known: every resting frame
+    assert RESTING_S == 1.0
+
+
+def test_the_encoding_carries_the_windows_resting_frames():
+    from p2r_ros.inference.predictor import Predictor
+    network = Predictor.untrained('small').network
+    frames = network.config.num_frames
+    sitting = torch.from_numpy(CASES['sitting on a chair'][0]).float()
+    standing = torch.from_numpy(CASES['standing'][0]).float()
+    joints = torch.stack([sitting if t < 10 else standing for t in range(frames)]).expand(2, -1, -1, -1)
+    mask = torch.ones(joints.shape[:3], dtype=torch.bool)
+    with torch.no_grad():
+        enc = network.encode(joints, mask, torch.tensor([0.5, 0.05]))  # 5 s of sitting, 0.5 s
+    assert enc.resting.shape == (2, frames)
+    assert enc.resting[0].tolist() == [t < 10 for t in range(frames)] and not enc.resting[1].any()
