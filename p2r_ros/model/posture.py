@@ -57,7 +57,8 @@ def resting_frames(joints: torch.Tensor, mask: torch.Tensor | None = None,
     """(..., T) bool: the frames of joints (..., T, 22, 3), floor at z = 0, that sit or lie on
     something above the floor; mask (..., T, 22) marks the joints that were seen (None: all).
     frame_s: the seconds each frame stands for, one per window (...) or one for all; with it,
-    only runs of resting frames that last RESTING_S count (None: every resting frame does).
+    only runs of resting frames that last RESTING_S, to the nearest frame, count (None: every
+    resting frame does).
     """
     trunk = _trunk_elevation(joints)
     posture = (trunk >= math.pi / 2 - SITTING_TRUNK) | (trunk.abs() <= LYING_TRUNK)
@@ -68,7 +69,9 @@ def resting_frames(joints: torch.Tensor, mask: torch.Tensor | None = None,
 
 
 def _lasting(flags: torch.Tensor, frame_s: torch.Tensor | float, seconds: float) -> torch.Tensor:
-    """The flags (..., T) that lie in a run of True along the last axis lasting `seconds` or more."""
+    """The flags (..., T) that lie in a run of True along the last axis lasting `seconds` or more,
+    to the nearest frame of frame_s seconds.
+    """
     runs = flags.reshape(-1, flags.shape[-1])
     starts = torch.ones_like(runs)
     starts[:, 1:] = runs[:, 1:] != runs[:, :-1]  # every row starts a run of its own
@@ -76,4 +79,6 @@ def _lasting(flags: torch.Tensor, frame_s: torch.Tensor | float, seconds: float)
     frames = torch.bincount(run)[run].view(runs.shape)
     spacing = torch.as_tensor(frame_s, dtype=torch.float64, device=flags.device)
     spacing = spacing.expand(flags.shape[:-1]).reshape(-1, 1)
-    return (runs & (frames * spacing >= seconds)).view(flags.shape)
+    # To the nearest frame: a frame is the mean of the poses of its span, so one resting frame
+    # of a 120 s window (0.94 s) stands for about a second of rest.
+    return (runs & ((frames + 0.5) * spacing >= seconds)).view(flags.shape)

@@ -80,6 +80,10 @@ def test_resting_counts_only_runs_that_last_a_second():
     assert rests[1].tolist() == both  # 3.5 s and 1 s: both
     assert not rests[2].any()
     assert resting_frames(joints, frame_s=0.2).tolist() == seven  # 1.4 s, and 0.4 s
+    # To the nearest frame: 2 frames of 0.4 s are 1 s; one frame of a 120 s window (0.94 s) is too.
+    assert resting_frames(joints, frame_s=0.4).tolist() == both
+    assert resting_frames(joints[11:14], frame_s=120 / 127).tolist() == [False, True, True]
+    assert resting_frames(joints[13:16], frame_s=0.6).tolist() == [False, False, False]  # 0.6 s
     assert resting_frames(joints).tolist() == both  # no time known: every resting frame
     assert RESTING_S == 1.0
 
