@@ -17,7 +17,7 @@ from p2r_ros.core.layout import Layout, Prediction
 from p2r_ros.core.trajectory import Trajectory
 from p2r_ros.inference.checkpoint import load_checkpoint, model_tensors
 from p2r_ros.inference.errors import CheckpointError
-from p2r_ros.inference.preprocess import model_frame_s, model_input
+from p2r_ros.inference.preprocess import model_input, resting_model_frames
 from p2r_ros.model import (
     BoxOutputs,
     DecodeConfig,
@@ -123,14 +123,16 @@ class Predictor:
         for traj, floor in zip(trajs, floors, strict=True):
             if not isinstance(traj, Trajectory):
                 raise ValueError(f'expected a Trajectory, got {type(traj).__name__}')
-            inputs.append(model_input(traj.joints, traj.mask, traj.times_s, self.num_frames,
-                                      floor=floor))
-        joints, masks, offsets = zip(*inputs, strict=True)
-        frame_s = torch.tensor([model_frame_s(traj.times_s, self.num_frames) for traj in trajs])
+            joints, mask, offset = model_input(traj.joints, traj.mask, traj.times_s, self.num_frames,
+                                               floor=floor)
+            resting = resting_model_frames(traj.joints, traj.mask, traj.times_s, self.num_frames,
+                                           offset[2])
+            inputs.append((joints, mask, resting, offset))
+        joints, masks, resting, offsets = zip(*inputs, strict=True)
         with torch.no_grad():
             enc = self.network.encode(torch.from_numpy(np.stack(joints)).to(self.device),
                                       torch.from_numpy(np.stack(masks)).to(self.device),
-                                      frame_s.to(self.device))
+                                      torch.from_numpy(np.stack(resting)).to(self.device))
         return enc, list(offsets)
 
     def _layouts(self, out: BoxOutputs, root: torch.Tensor, resting: torch.Tensor,

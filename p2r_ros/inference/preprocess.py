@@ -7,6 +7,7 @@ callers never see the model's frame.
 """
 
 import numpy as np
+import torch
 
 from p2r_ros.core.skeleton import (
     FOOT_JOINT_FLOOR_HEIGHT,
@@ -16,6 +17,7 @@ from p2r_ros.core.skeleton import (
     lowest_feet_height,
 )
 from p2r_ros.inference.errors import WindowError
+from p2r_ros.model.posture import resting_frames, rests_that_last
 
 
 def check_window(joints: np.ndarray, mask: np.ndarray, times_s: np.ndarray) -> None:
@@ -114,11 +116,16 @@ def frame_picks(times_s: np.ndarray, num_frames: int) -> np.ndarray:
     return np.where(uniform - times_s[before] <= times_s[after] - uniform, before, after)
 
 
-def model_frame_s(times_s: np.ndarray, num_frames: int) -> float:
-    """Seconds between the model frames a window's stamps `times_s` are resampled to (model_input
-    spreads num_frames evenly from the first stamp to the last).
+def resting_model_frames(joints: np.ndarray, mask: np.ndarray, times_s: np.ndarray,
+                         num_frames: int, floor_z: float) -> np.ndarray:
+    """(num_frames,) bool: the model frames whose source frame (frame_picks) rests on something
+    for at least RESTING_S (p2r_ros.model.posture), judged on the source's own frames and stamps,
+    with the floor at floor_z (model_input's offset). Missing joints are NaN and do not rest.
     """
-    return float(times_s[-1] - times_s[0]) / (num_frames - 1)
+    shifted = np.asarray(joints, dtype=np.float64) - np.array([0.0, 0.0, floor_z])
+    rests = resting_frames(torch.from_numpy(shifted), torch.from_numpy(np.asarray(mask, dtype=bool)))
+    return rests_that_last(rests.numpy(), np.asarray(times_s, dtype=np.float64))[
+        frame_picks(times_s, num_frames)]
 
 
 def model_input(

@@ -118,14 +118,15 @@ class P2RNet(PoseEncoder, Voting, Proposals, InteractionEvidence, BoxDecoders):
                              f'{tuple(getattr(mask, "shape", ()))}')
 
     def encode(self, joints: torch.Tensor, mask: torch.Tensor | None = None,
-               frame_s: torch.Tensor | None = None) -> Encoding:
+               resting: torch.Tensor | None = None) -> Encoding:
         """Run everything up to the mode scores, once per batch of windows.
 
         joints: (B, num_frames, 22, 3) canonical SMPL-22 in REP 103 metres, the floor at z = 0
         and the window near the origin; missing joints already filled (e.g. with the parent's
         position) and marked False in mask (B, num_frames, 22), whose features are then zeroed.
-        frame_s: (B,) seconds per model frame (a window's duration over num_frames - 1), for how
-        long the body rests (Encoding.resting; None: not known, every resting frame counts).
+        resting: (B, num_frames) bool, the frames whose body rests on something long enough
+        (preprocess.resting_model_frames, judged on the source frames), kept as Encoding.resting
+        for decoding's seat evidence (None: the model frames' posture alone, however brief).
         """
         self._check_input(joints, mask)
         joints = joints.to(self.adjacency.dtype)
@@ -136,7 +137,7 @@ class P2RNet(PoseEncoder, Voting, Proposals, InteractionEvidence, BoxDecoders):
         objectness_logits, class_logits = self.objectness_and_class(proposal)
         interaction_logits = self.frame_interaction(features)
         return Encoding(
-            root=root, resting=resting_frames(joints, mask, frame_s), seed_index=seeds,
+            root=root, resting=resting_frames(joints, mask) if resting is None else resting, seed_index=seeds,
             seed_skeleton=gather(joints, seeds),
             vote_xyz=vote_xyz, proposal_index=picks, proposal_xyz=centres,
             center_scores=self.center.mode_scores(proposal),

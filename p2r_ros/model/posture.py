@@ -6,10 +6,12 @@ thighs near vertical). It lies when the thighs are as flat and the trunk within 
 horizontal (a bend forward from standing has a flat trunk too, but its thighs are near vertical).
 Either rests on something only with the pelvis at least RESTING_PELVIS_HEIGHT up: sitting or
 lying on the floor is not on furniture, and the lowest benches seat the pelvis at 0.3 m. And only
-for RESTING_S at a stretch, when the frames' duration is known: the bottom of a squat or a crouch
+for RESTING_S at a stretch (rests_that_last): the bottom of a squat or a crouch
 to put something on the floor has the same thighs and trunk for a moment (on the long
-furniture-free real recordings of examples/real_motion at most 0.9 s: squat bottoms 0.7 s, crouches 0.9 s,
-the way down to lie on the floor 0.6 s), whereas sitting down on something lasts seconds.
+furniture-free real recordings of examples/real_motion at most 0.9 s: squat bottoms 0.7 s,
+crouches 0.9 s, the way down to lie on the floor 0.6 s), whereas sitting down on something lasts
+seconds. The duration is measured on the source's own frames and stamps, before a window is
+resampled: a model frame of a long window is up to a second long, too coarse to tell 0.9 s from 1.
 
 Decoding uses the frames that rest (DecodeConfig.seat_evidence): a box of a class that is sat or
 lain on needs a resting body over it. Joints marked missing make a frame not rest, whatever their
@@ -18,6 +20,7 @@ filled-in positions say (a knee filled in at its hip would look like a flat thig
 
 import math
 
+import numpy as np
 import torch
 
 from p2r_ros.core.skeleton import JOINT_INDEX, ROOT
@@ -52,33 +55,26 @@ def sitting_frames(joints: torch.Tensor) -> torch.Tensor:
     return _thighs_flat(joints) & (_trunk_elevation(joints) >= math.pi / 2 - SITTING_TRUNK)
 
 
-def resting_frames(joints: torch.Tensor, mask: torch.Tensor | None = None,
-                   frame_s: torch.Tensor | float | None = None) -> torch.Tensor:
-    """(..., T) bool: the frames of joints (..., T, 22, 3), floor at z = 0, that sit or lie on
-    something above the floor; mask (..., T, 22) marks the joints that were seen (None: all).
-    frame_s: the seconds each frame stands for, one per window (...) or one for all; with it,
-    only runs of resting frames that last RESTING_S, to the nearest frame, count (None: every
-    resting frame does).
+def resting_frames(joints: torch.Tensor, mask: torch.Tensor | None = None) -> torch.Tensor:
+    """(...,) bool: the frames of joints (..., 22, 3), floor at z = 0, whose body sits or lies on
+    something above the floor; mask (..., 22) marks the joints that were seen (None: all). How
+    long it rests is not looked at here (rests_that_last).
     """
     trunk = _trunk_elevation(joints)
     posture = (trunk >= math.pi / 2 - SITTING_TRUNK) | (trunk.abs() <= LYING_TRUNK)
     rests = _thighs_flat(joints) & posture & (joints[..., ROOT, 2] >= RESTING_PELVIS_HEIGHT)
-    if mask is not None:
-        rests = rests & mask[..., _USED].all(dim=-1)
-    return rests if frame_s is None else _lasting(rests, frame_s, RESTING_S)
+    return rests if mask is None else rests & mask[..., _USED].all(dim=-1)
 
 
-def _lasting(flags: torch.Tensor, frame_s: torch.Tensor | float, seconds: float) -> torch.Tensor:
-    """The flags (..., T) that lie in a run of True along the last axis lasting `seconds` or more,
-    to the nearest frame of frame_s seconds.
+def rests_that_last(rests: np.ndarray, times_s: np.ndarray) -> np.ndarray:
+    """(T,) bool: the resting frames `rests` (T,) of a stream stamped `times_s` (T,) that lie in a
+    run lasting at least RESTING_S, each frame counted for the stream's median frame interval.
     """
-    runs = flags.reshape(-1, flags.shape[-1])
-    starts = torch.ones_like(runs)
-    starts[:, 1:] = runs[:, 1:] != runs[:, :-1]  # every row starts a run of its own
-    run = torch.cumsum(starts.flatten().long(), 0) - 1
-    frames = torch.bincount(run)[run].view(runs.shape)
-    spacing = torch.as_tensor(frame_s, dtype=torch.float64, device=flags.device)
-    spacing = spacing.expand(flags.shape[:-1]).reshape(-1, 1)
-    # To the nearest frame: a frame is the mean of the poses of its span, so one resting frame
-    # of a 120 s window (0.94 s) stands for about a second of rest.
-    return (runs & ((frames + 0.5) * spacing >= seconds)).view(flags.shape)
+    kept = np.zeros(len(rests), dtype=bool)
+    if len(rests) < 2:
+        return kept
+    interval = float(np.median(np.diff(times_s)))
+    edges = np.flatnonzero(np.diff(np.r_[0, np.asarray(rests, dtype=np.int8), 0]))
+    for first, end in zip(edges[::2], edges[1::2], strict=True):
+        kept[first:end] = times_s[end - 1] - times_s[first] + interval >= RESTING_S - 1e-9  # rounding
+    return kept

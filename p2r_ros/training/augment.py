@@ -17,7 +17,7 @@ import numpy as np
 from p2r_ros.core.classes import CLASS_INDEX
 from p2r_ros.core.geometry import CENTER, YAW, wrap_angle
 from p2r_ros.core.skeleton import JOINT_NAMES, NUM_JOINTS, ROOT
-from p2r_ros.inference.preprocess import frame_picks, model_frame_s, model_input
+from p2r_ros.inference.preprocess import frame_picks, model_input, resting_model_frames
 from p2r_ros.training.data import Sample
 
 MAX_GT_BOXES = 10
@@ -139,7 +139,7 @@ def make_example(sample: Sample, num_frames: int, config: AugmentConfig,
     return {
         'joints': (model_joints + shift).astype(np.float32),
         'mask': model_mask,
-        'frame_s': np.float64(model_frame_s(times, num_frames)),
+        'resting': resting_model_frames(joints, mask, times, num_frames, offset[2]),
         'interaction': interaction,
         **pad_ground_truth(boxes, labels),
     }

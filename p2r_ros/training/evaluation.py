@@ -32,7 +32,7 @@ def _batches(examples: list[dict], batch_size: int, device: torch.device):
     for start in range(0, len(examples), batch_size):
         chunk = examples[start:start + batch_size]
         yield {key: torch.from_numpy(np.stack([e[key] for e in chunk])).to(device)
-               for key in ('joints', 'mask', 'frame_s')}
+               for key in ('joints', 'mask', 'resting')}
 
 
 @torch.no_grad()
@@ -53,7 +53,7 @@ def detect(model: P2RNet, examples: list[dict], decode_config: DecodeConfig,
     total = -(-len(examples) // batch_size)
     for batch in tqdm(_batches(examples, batch_size, device), total=total, disable=not progress,
                       desc='evaluate', leave=False):
-        enc = model.encode(batch['joints'], batch['mask'], batch['frame_s'])
+        enc = model.encode(batch['joints'], batch['mask'], batch['resting'])
         ml.extend(decode_boxes(model.decode_ml(enc), enc.root, decode_config, 'evaluate', sizes=sizes,
                                resting=enc.resting))
         if hypotheses:

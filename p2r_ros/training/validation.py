@@ -13,7 +13,7 @@ from dataclasses import replace
 import numpy as np
 
 from p2r_ros.inference.predictor import Predictor
-from p2r_ros.inference.preprocess import model_frame_s, model_input, resample_uniform
+from p2r_ros.inference.preprocess import model_input, resample_uniform, resting_model_frames
 from p2r_ros.model import Detections
 from p2r_ros.training.augment import AugmentConfig, pad_ground_truth
 from p2r_ros.training.data import Sample, open_dataset
@@ -93,10 +93,12 @@ def tracker_example(sample: Sample, rate: float, noise_m: float, num_frames: int
     times = np.linspace(0.0, stored[-1], count)
     joints = resample_uniform(sample.joints.astype(np.float64), stored, count)
     joints += np.random.default_rng(sample.sequence_id).normal(0.0, noise_m, joints.shape)
-    model_joints, mask, offset = model_input(joints, np.ones(joints.shape[:2], dtype=bool), times, num_frames)
+    seen = np.ones(joints.shape[:2], dtype=bool)
+    model_joints, mask, offset = model_input(joints, seen, times, num_frames)
+    resting = resting_model_frames(joints, seen, times, num_frames, offset[2])
     boxes = sample.target_boxes.astype(np.float64)
     boxes[:, :3] -= offset
-    return {'joints': model_joints, 'mask': mask, 'frame_s': np.float64(model_frame_s(times, num_frames)),
+    return {'joints': model_joints, 'mask': mask, 'resting': resting,
             **pad_ground_truth(boxes, sample.target_class_ids)}
 
 

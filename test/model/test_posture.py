@@ -7,7 +7,14 @@ import pytest
 import torch
 
 from p2r_ros.core.skeleton import JOINT_INDEX, NUM_JOINTS
-from p2r_ros.model.posture import RESTING_PELVIS_HEIGHT, RESTING_S, resting_frames, sitting_frames
+from p2r_ros.inference.preprocess import frame_picks, resting_model_frames
+from p2r_ros.model.posture import (
+    RESTING_PELVIS_HEIGHT,
+    RESTING_S,
+    resting_frames,
+    rests_that_last,
+    sitting_frames,
+)
 
 
 def _pose(pelvis_z: float, thigh_deg: float, trunk_deg: float) -> np.ndarray:
@@ -66,26 +73,34 @@ def test_the_trunk_limits_are_those_of_sitting_and_lying(trunk_deg, rests):
     assert bool(resting_frames(pose)) is rests
 
 
-def test_resting_counts_only_runs_that_last_a_second():
-    # Per window, the seconds per frame: a 0.7 s squat bottom is not a sit, 1 s and more is.
-    sitting = torch.from_numpy(CASES['sitting on a chair'][0])
-    standing = torch.from_numpy(CASES['standing'][0])
-    seven = [2 <= t < 9 for t in range(16)]  # frames 2-8
-    two = [12 <= t < 14 for t in range(16)]  # frames 12-13
-    joints = torch.stack([sitting if a or b else standing for a, b in zip(seven, two, strict=True)])
-    batch = joints.expand(3, 16, NUM_JOINTS, 3)
-    rests = resting_frames(batch, frame_s=torch.tensor([0.1, 0.5, 0.05]))
-    both = [a or b for a, b in zip(seven, two, strict=True)]
-    assert not rests[0].any()  # 0.7 s and 0.2 s: neither
-    assert rests[1].tolist() == both  # 3.5 s and 1 s: both
-    assert not rests[2].any()
-    assert resting_frames(joints, frame_s=0.2).tolist() == seven  # 1.4 s, and 0.4 s
-    # To the nearest frame: 2 frames of 0.4 s are 1 s; one frame of a 120 s window (0.94 s) is too.
-    assert resting_frames(joints, frame_s=0.4).tolist() == both
-    assert resting_frames(joints[11:14], frame_s=120 / 127).tolist() == [False, True, True]
-    assert resting_frames(joints[13:16], frame_s=0.6).tolist() == [False, False, False]  # 0.6 s
-    assert resting_frames(joints).tolist() == both  # no time known: every resting frame
+def test_only_rests_that_last_a_second_count_by_the_streams_stamps():
+    # At 30 Hz: a 0.7 s squat bottom is not a sit, 1 s and more is; uneven stamps count as they are.
+    rests = np.zeros(120, dtype=bool)
+    rests[10:31] = True  # 21 frames: 0.7 s
+    rests[50:80] = True  # 30 frames: 1.0 s
+    rests[100:] = True  # 20 frames at the end: 0.67 s
+    times = np.arange(120) / 30.0
+    assert np.flatnonzero(rests_that_last(rests, times)).tolist() == list(range(50, 80))
+    slow = np.arange(120) / 15.0  # the same frames at 15 Hz: every run lasts twice as long
+    assert rests_that_last(rests, slow).tolist() == rests.tolist()
+    assert not rests_that_last(np.ones(1, dtype=bool), np.zeros(1)).any()
     assert RESTING_S == 1.0
+
+
+def test_model_frames_rest_where_their_source_frames_rested_long_enough():
+    sitting, standing = CASES['sitting on a chair'][0], CASES['standing'][0]
+    # 20 s at 30 Hz, the floor 0.3 m down: a 3 s sit, and 0.6 s crouched like a sit.
+    joints = np.stack([sitting if 60 <= k < 150 or 400 <= k < 418 else standing for k in range(600)])
+    joints[..., 2] += 0.3
+    times = np.arange(600) / 30.0
+    mask = np.ones(joints.shape[:2], dtype=bool)
+    rests = resting_model_frames(joints, mask, times, 128, floor_z=0.3)
+    picked = frame_picks(times, 128)
+    assert rests.tolist() == [60 <= k < 150 for k in picked]
+    # The floor 0.7 m down puts the sitting pelvis 0.15 m up: on the floor, resting on nothing.
+    assert not resting_model_frames(joints, mask, times, 128, floor_z=0.7).any()
+    mask[:, JOINT_INDEX['right_knee']] = False
+    assert not resting_model_frames(joints, mask, times, 128, floor_z=0.3).any()
 
 
 def test_the_encoding_carries_the_windows_resting_frames():
@@ -96,7 +111,9 @@ def test_the_encoding_carries_the_windows_resting_frames():
     standing = torch.from_numpy(CASES['standing'][0]).float()
     joints = torch.stack([sitting if t < 10 else standing for t in range(frames)]).expand(2, -1, -1, -1)
     mask = torch.ones(joints.shape[:3], dtype=torch.bool)
+    given = torch.zeros(2, frames, dtype=torch.bool)
+    given[1, 3:6] = True
     with torch.no_grad():
-        enc = network.encode(joints, mask, torch.tensor([0.5, 0.05]))  # 5 s of sitting, 0.5 s
-    assert enc.resting.shape == (2, frames)
-    assert enc.resting[0].tolist() == [t < 10 for t in range(frames)] and not enc.resting[1].any()
+        assert torch.equal(network.encode(joints, mask, given).resting, given)
+        # Without the source's frames, the model frames' posture alone.
+        assert network.encode(joints, mask).resting.tolist() == [[t < 10 for t in range(frames)]] * 2
