@@ -30,6 +30,7 @@ SITTING_TRUNK = math.radians(35.0)  # trunk at most this far from vertical to si
 LYING_TRUNK = math.radians(30.0)  # trunk at most this far from horizontal to lie
 RESTING_PELVIS_HEIGHT = 0.25  # m above the floor: lower, the body is on the floor itself
 RESTING_S = 1.0  # s a run of resting frames lasts at the least
+RESTING_GAP_S = 0.12  # s that do not rest, within a run, without ending it (a few tracker frames)
 _HIPS = [JOINT_INDEX['left_hip'], JOINT_INDEX['right_hip']]
 _KNEES = [JOINT_INDEX['left_knee'], JOINT_INDEX['right_knee']]
 _NECK = JOINT_INDEX['neck']
@@ -69,12 +70,21 @@ def resting_frames(joints: torch.Tensor, mask: torch.Tensor | None = None) -> to
 def rests_that_last(rests: np.ndarray, times_s: np.ndarray) -> np.ndarray:
     """(T,) bool: the resting frames `rests` (T,) of a stream stamped `times_s` (T,) that lie in a
     run lasting at least RESTING_S, each frame counted for the stream's median frame interval.
+    A break of at most RESTING_GAP_S does not end a run: a tracker's jitter tips a reclined trunk
+    or a sloping thigh over its limit for a frame or two.
     """
     kept = np.zeros(len(rests), dtype=bool)
     if len(rests) < 2:
         return kept
     interval = float(np.median(np.diff(times_s)))
     edges = np.flatnonzero(np.diff(np.r_[0, np.asarray(rests, dtype=np.int8), 0]))
-    for first, end in zip(edges[::2], edges[1::2], strict=True):
+    runs = [[first, end] for first, end in zip(edges[::2], edges[1::2], strict=True)]
+    joined = runs[:1]
+    for first, end in runs[1:]:
+        if times_s[first] - times_s[joined[-1][1] - 1] - interval <= RESTING_GAP_S + 1e-9:
+            joined[-1][1] = end
+        else:
+            joined.append([first, end])
+    for first, end in joined:
         kept[first:end] = times_s[end - 1] - times_s[first] + interval >= RESTING_S - 1e-9  # rounding
-    return kept
+    return kept & np.asarray(rests, dtype=bool)

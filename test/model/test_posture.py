@@ -9,6 +9,7 @@ import torch
 from p2r_ros.core.skeleton import JOINT_INDEX, NUM_JOINTS
 from p2r_ros.inference.preprocess import frame_picks, resting_model_frames
 from p2r_ros.model.posture import (
+    RESTING_GAP_S,
     RESTING_PELVIS_HEIGHT,
     RESTING_S,
     resting_frames,
@@ -85,6 +86,14 @@ def test_only_rests_that_last_a_second_count_by_the_streams_stamps():
     assert rests_that_last(rests, slow).tolist() == rests.tolist()
     assert not rests_that_last(np.ones(1, dtype=bool), np.zeros(1)).any()
     assert RESTING_S == 1.0
+    # A tracker's jitter breaks a run for a few frames (0.1 s): the run goes on; 0.2 s ends it.
+    flicker = np.zeros(120, dtype=bool)
+    flicker[10:25] = flicker[28:43] = True  # 0.5 s, 3 frames off, 0.5 s
+    assert rests_that_last(flicker, times).tolist() == flicker.tolist()
+    flicker[25:28] = False
+    flicker[28:31] = False  # now 6 frames off: two runs of 0.5 and 0.4 s
+    assert not rests_that_last(flicker, times).any()
+    assert 0.1 <= RESTING_GAP_S < 0.2
 
 
 def test_model_frames_rest_where_their_source_frames_rested_long_enough():
