@@ -7,7 +7,6 @@ callers never see the model's frame.
 """
 
 import numpy as np
-import torch
 
 from p2r_ros.core.skeleton import (
     FOOT_JOINT_FLOOR_HEIGHT,
@@ -17,7 +16,6 @@ from p2r_ros.core.skeleton import (
     lowest_feet_height,
 )
 from p2r_ros.inference.errors import WindowError
-from p2r_ros.model.posture import resting_frames, rests_that_last
 
 
 def check_window(joints: np.ndarray, mask: np.ndarray, times_s: np.ndarray) -> None:
@@ -122,6 +120,11 @@ def resting_model_frames(joints: np.ndarray, mask: np.ndarray, times_s: np.ndarr
     for at least RESTING_S (p2r_ros.model.posture), judged on the source's own frames and stamps,
     with the floor at floor_z (model_input's offset). Missing joints are NaN and do not rest.
     """
+    # Imported here: the picture and bag tools resample windows with this module and never load
+    # torch (test/test_layers.py).
+    import torch
+
+    from p2r_ros.model.posture import resting_frames, rests_that_last
     shifted = np.asarray(joints, dtype=np.float64) - np.array([0.0, 0.0, floor_z])
     rests = resting_frames(torch.from_numpy(shifted), torch.from_numpy(np.asarray(mask, dtype=bool)))
     return rests_that_last(rests.numpy(), np.asarray(times_s, dtype=np.float64))[
