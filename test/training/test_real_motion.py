@@ -3,9 +3,9 @@
 examples/real_motion holds 34 clips of real motion capture (HDM05, CMU) in which nobody touches
 furniture, 7.2 minutes in all; every box the model publishes on them (objectness above the
 publish threshold) is a phantom. The target is at most 0.2 phantom boxes per minute; the shipped
-weights publish 2.38 over all clips and 0.52 on the five long files, the only ones as long as
+weights publish 2.10 over all clips and 0.17 on the five long files, the only ones as long as
 the node's shortest window (without the decoder's seat evidence: 3.50 and 0.69), so the test
-holds the measured levels as guards against regressions until the target is met (docs/MODEL.md,
+holds the measured levels as guards against regressions until the target is met everywhere (docs/MODEL.md,
 "On real people"). The Pose2Room demo trajectory (the paper's simulator) sits twice.
 """
 
@@ -22,8 +22,8 @@ from p2r_ros.training.stops import read_stops
 
 CLIPS = sorted((Path(__file__).parents[2] / 'examples' / 'real_motion').glob('*.npz'))
 TARGET_PHANTOMS_PER_MINUTE = 0.2
-PHANTOM_GUARD_PER_MINUTE = 2.7  # the shipped weights: 2.38
-LONG_PHANTOM_GUARD_PER_MINUTE = 0.7  # the shipped weights: 0.52 (3 boxes; 4 would be 0.69)
+PHANTOM_GUARD_PER_MINUTE = 2.4  # the shipped weights: 2.10
+LONG_PHANTOM_GUARD_PER_MINUTE = 0.4  # the shipped weights: 0.17 (1 box; 2 would be 0.34)
 
 
 @pytest.fixture(scope='module')
