@@ -125,14 +125,17 @@ class Predictor:
                 raise ValueError(f'expected a Trajectory, got {type(traj).__name__}')
             joints, mask, offset = model_input(traj.joints, traj.mask, traj.times_s, self.num_frames,
                                                floor=floor)
-            resting = resting_model_frames(traj.joints, traj.mask, traj.times_s, self.num_frames,
-                                           offset[2])
+            # Timed on the source's frames, for the seat evidence only (the posture of every
+            # stored pose: about a millisecond for a 2-minute window at 30 Hz).
+            resting = (resting_model_frames(traj.joints, traj.mask, traj.times_s, self.num_frames,
+                                            offset[2]) if self.decode_config.seat_evidence else None)
             inputs.append((joints, mask, resting, offset))
         joints, masks, resting, offsets = zip(*inputs, strict=True)
         with torch.no_grad():
-            enc = self.network.encode(torch.from_numpy(np.stack(joints)).to(self.device),
-                                      torch.from_numpy(np.stack(masks)).to(self.device),
-                                      torch.from_numpy(np.stack(resting)).to(self.device))
+            enc = self.network.encode(
+                torch.from_numpy(np.stack(joints)).to(self.device),
+                torch.from_numpy(np.stack(masks)).to(self.device),
+                None if resting[0] is None else torch.from_numpy(np.stack(resting)).to(self.device))
         return enc, list(offsets)
 
     def _layouts(self, out: BoxOutputs, root: torch.Tensor, resting: torch.Tensor,
