@@ -126,7 +126,7 @@ class Predictor:
             joints, mask, offset = model_input(traj.joints, traj.mask, traj.times_s, self.num_frames,
                                                floor=floor)
             # Timed on the source's frames, for the seat evidence only (the posture of every
-            # stored pose: about a millisecond for a 2-minute window at 30 Hz).
+            # stored pose: 2.4 ms for a 2-minute window at 30 Hz, docs/BENCHMARKS.md).
             resting = (resting_model_frames(traj.joints, traj.mask, traj.times_s, self.num_frames,
                                             offset[2]) if self.decode_config.seat_evidence else None)
             inputs.append((joints, mask, resting, offset))

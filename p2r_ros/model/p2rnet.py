@@ -47,8 +47,8 @@ class Encoding:
     """
 
     root: torch.Tensor  # (B, T, 3) root (pelvis) trajectory, for decoding's far-box test
-    resting: torch.Tensor  # (B, T) bool: frames that sit or lie on something, for decoding's
-                           # seat evidence (posture.resting_frames)
+    resting: torch.Tensor  # (B, T) bool: frames that sit or lie on something long enough, for
+                           # decoding's seat evidence (preprocess.resting_model_frames)
     seed_index: torch.Tensor  # (B, M) frame of each seed
     seed_skeleton: torch.Tensor  # (B, M, J, 3) joints at the seed frames, for vote targets
     vote_xyz: torch.Tensor  # (B, M, 3)

@@ -72,9 +72,12 @@ def _rotate_z(points: np.ndarray, angle: float) -> np.ndarray:
 
 
 def make_example(sample: Sample, num_frames: int, config: AugmentConfig,
-                 rng: np.random.Generator) -> dict[str, np.ndarray]:
+                 rng: np.random.Generator, with_resting: bool = False) -> dict[str, np.ndarray]:
     """One training example: model-frame joints (T, 22, 3), mask (T, 22), padded GT boxes and,
-    per model frame, the GT row of the target being interacted with (T,), -1 for none.
+    per model frame, the GT row of the target being interacted with (T,), -1 for none. With
+    with_resting, also 'resting' (T,), the frames whose body rests long enough
+    (preprocess.resting_model_frames), which decoding's seat evidence needs and training does not
+    (it costs a third of an example's preparation).
     """
     joints = sample.joints.astype(np.float64)
     times = np.arange(len(joints)) / sample.fps
@@ -136,13 +139,15 @@ def make_example(sample: Sample, num_frames: int, config: AugmentConfig,
     shift = np.zeros(3)
     shift[:2] = rng.uniform(-config.shift_m, config.shift_m, 2)
     boxes[:, CENTER] += shift - offset
-    return {
+    example = {
         'joints': (model_joints + shift).astype(np.float32),
         'mask': model_mask,
-        'resting': resting_model_frames(joints, mask, times, num_frames, offset[2]),
         'interaction': interaction,
         **pad_ground_truth(boxes, labels),
     }
+    if with_resting:
+        example['resting'] = resting_model_frames(joints, mask, times, num_frames, offset[2])
+    return example
 
 
 def pad_ground_truth(boxes: np.ndarray, labels: np.ndarray) -> dict[str, np.ndarray]:

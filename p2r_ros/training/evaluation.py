@@ -24,7 +24,7 @@ def evaluation_examples(samples: Sequence[Sample], num_frames: int,
     scores the same examples.
     """
     config = AugmentConfig.none() if config is None else config
-    return [make_example(s, num_frames, config, np.random.default_rng(s.sequence_id))
+    return [make_example(s, num_frames, config, np.random.default_rng(s.sequence_id), with_resting=True)
             for s in samples]
 
 
