@@ -70,18 +70,19 @@ def resting_frames(joints: torch.Tensor, mask: torch.Tensor | None = None) -> to
 def rests_that_last(rests: np.ndarray, times_s: np.ndarray) -> np.ndarray:
     """(T,) bool: the resting frames `rests` (T,) of a stream stamped `times_s` (T,) that lie in a
     run lasting at least RESTING_S, each frame counted for the stream's median frame interval.
-    A break of at most RESTING_GAP_S does not end a run: a tracker's jitter tips a reclined trunk
-    or a sloping thigh over its limit for a frame or two.
+    A break of at most RESTING_GAP_S, or of one frame of a slower stream, does not end a run: a
+    tracker's jitter tips a reclined trunk or a sloping thigh over its limit for a frame or two.
     """
     kept = np.zeros(len(rests), dtype=bool)
     if len(rests) < 2:
         return kept
     interval = float(np.median(np.diff(times_s)))
+    gap = max(RESTING_GAP_S, interval)
     edges = np.flatnonzero(np.diff(np.r_[0, np.asarray(rests, dtype=np.int8), 0]))
     runs = [[first, end] for first, end in zip(edges[::2], edges[1::2], strict=True)]
     joined = runs[:1]
     for first, end in runs[1:]:
-        if times_s[first] - times_s[joined[-1][1] - 1] - interval <= RESTING_GAP_S + 1e-9:
+        if times_s[first] - times_s[joined[-1][1] - 1] - interval <= gap + 1e-9:
             joined[-1][1] = end
         else:
             joined.append([first, end])

@@ -94,6 +94,13 @@ def test_only_rests_that_last_a_second_count_by_the_streams_stamps():
     flicker[28:31] = False  # now 6 frames off: two runs of 0.5 and 0.4 s
     assert not rests_that_last(flicker, times).any()
     assert 0.1 <= RESTING_GAP_S < 0.2
+    # At 5 Hz one frame is 0.2 s: a single frame off goes on, two end the run.
+    five_hz = np.arange(20) / 5.0
+    noisy = np.zeros(20, dtype=bool)
+    noisy[2:5] = noisy[6:9] = True  # 0.6 s, a frame off, 0.6 s
+    assert rests_that_last(noisy, five_hz).tolist() == noisy.tolist()
+    noisy[6] = False  # two frames off: runs of 0.6 and 0.4 s
+    assert not rests_that_last(noisy, five_hz).any()
 
 
 def test_model_frames_rest_where_their_source_frames_rested_long_enough():
