@@ -9,7 +9,7 @@ that says how the people act and how their rooms are furnished. `p2r generate` r
 from p2r_ros.core.lazy import lazy_attributes
 
 # Bumped whenever a change alters generated data, so that a dataset's manifest says what made it.
-GENERATOR_VERSION = '2.4.0'
+GENERATOR_VERSION = '2.4.1'
 
 _MODULES = {
     'GenerateOptions': 'dataset',

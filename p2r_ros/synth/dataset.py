@@ -22,11 +22,11 @@ from tqdm import tqdm
 from p2r_ros.core.actions import ACTION_INDEX
 from p2r_ros.core.resources import load_config
 from p2r_ros.synth import GENERATOR_VERSION
-from p2r_ros.synth.behaviour import LATEST, behaviour
+from p2r_ros.synth.behaviour import LATEST, Behaviour, behaviour
 from p2r_ros.synth.house import join_rooms
 from p2r_ros.synth.navigation import Navigator
 from p2r_ros.synth.rooms import generate_room
-from p2r_ros.synth.scene import ROOM_KINDS
+from p2r_ros.synth.scene import ROOM_KINDS, Room
 from p2r_ros.synth.sequence import GenerationError, generate_sequence
 from p2r_ros.synth.walk import generate_walk
 from p2r_ros.training.data import FORMAT, FORMAT_VERSION, MANIFEST, SHARD_DIR, Sample, write_shard
@@ -100,11 +100,28 @@ def room_kind(index: int, rooms_per_house: int = 1) -> str:
                     for k in range(rooms_per_house))
 
 
+class _HousePlanError(Exception):
+    """A house plan that cannot be finished: some room fits at none of the doors before it."""
+
+
 @lru_cache(maxsize=2)
 def _room_and_navigator(seed: int, index: int, rooms_per_house: int, version: int) -> tuple:
     rng = np.random.default_rng([seed, 1, index])
     kinds = room_kind(index, rooms_per_house).split('+')
     style = behaviour(version)
+    for _ in range(_HOUSE_TRIES):  # a whole new plan when a room fits at none of the doors
+        try:
+            room = _house(index, kinds, rng, style)
+            return room, Navigator(room)
+        except _HousePlanError as error:
+            why = error
+    raise RuntimeError(f'{room_id(index)}: no house of {"+".join(kinds)} in {_HOUSE_TRIES} plans ({why})')
+
+
+def _house(index: int, kinds: list[str], rng: np.random.Generator, style: Behaviour) -> Room:
+    """The rooms of `kinds` joined door to door; _HousePlanError when a kind fits at no door of the rooms
+    before it in _HOUSE_TRIES draws (their free doors can all open where it has no room).
+    """
     room = generate_room(room_id(index), rng, kind=kinds[0], style=style)
     for k, kind in enumerate(kinds[1:], 1):
         for _ in range(_HOUSE_TRIES):  # another room of the kind when this one fits at no door
@@ -115,8 +132,8 @@ def _room_and_navigator(seed: int, index: int, rooms_per_house: int, version: in
             except ValueError:
                 continue
         else:
-            raise RuntimeError(f'{room_id(index)}: no {kind} fits at a door of {room.kind}')
-    return room, Navigator(room)
+            raise _HousePlanError(f'no {kind} fits at a door of {room.kind}')
+    return room
 
 
 def _generate_shard(task: tuple[GenerateOptions, int, Path]) -> dict:

@@ -4,7 +4,14 @@ import numpy as np
 import pytest
 from shapely.geometry import Point, Polygon
 
-from p2r_ros.synth.dataset import default_options, generate_dataset
+from p2r_ros.synth.behaviour import behaviour
+from p2r_ros.synth.dataset import (
+    _house,
+    _HousePlanError,
+    _room_and_navigator,
+    default_options,
+    generate_dataset,
+)
 from p2r_ros.synth.house import WALL_THICKNESS, join_rooms
 from p2r_ros.synth.navigation import Navigator
 from p2r_ros.synth.rooms import generate_room
@@ -86,3 +93,12 @@ def test_generate_writes_house_sequences(tmp_path):
     assert manifest['rooms'] == {'room_00000': 'kitchen+living_room'}
     samples = list(open_dataset(tmp_path / 'houses'))
     assert len(samples) == 2 and {s.room_kind for s in samples} == {'kitchen+living_room'}
+
+
+def test_a_house_plan_whose_last_room_fits_at_no_door_is_drawn_anew():
+    # Seed 2028's first plan of kitchen, living room and bedroom leaves the bedroom no door.
+    kinds, style = ['kitchen', 'living_room', 'bedroom'], behaviour(4)
+    with pytest.raises(_HousePlanError, match='no bedroom fits at a door of kitchen\\+living_room'):
+        _house(0, kinds, np.random.default_rng([2028, 1, 0]), style)
+    room, nav = _room_and_navigator.__wrapped__(2028, 0, 3, 4)
+    assert room.kind == 'kitchen+living_room+bedroom' and Polygon(room.outline).is_valid
