@@ -33,7 +33,7 @@ from p2r_ros.core.resources import share_path
 from p2r_ros.core.trajectory import Trajectory
 from p2r_ros.inference.inputs import load_trajectory
 from p2r_ros.inference.predictor import Predictor
-from p2r_ros.streaming.params import defaults, make_map_settings
+from p2r_ros.streaming.params import MAP_PARAMS, defaults, make_map_settings
 from p2r_ros.streaming.scene_map import MapSettings, SceneMap
 from p2r_ros.training.data import Sample, open_dataset
 from p2r_ros.training.scene_eval import Truth, duplicates, mean_score, score, visit_tracks
@@ -46,11 +46,12 @@ def recorded(name: str, traj: Trajectory, predictor: Predictor, values: dict,
              cache: Path) -> list[RecordedWindow]:
     """The walk's windows and predictions, from the cache or predicted now (and cached).
 
-    The cache file is named by a hash of the weights, their decoding and the node's values, so a
-    new model or setting never reads another's windows.
+    The cache file is named by a hash of the weights, their decoding and the node's values but its
+    map_* ones (the replay's), so a new model or window setting never reads another's windows.
     """
+    window_values = {k: v for k, v in values.items() if k not in MAP_PARAMS}  # the replay's, not the windows'
     key = json.dumps([predictor.meta.get('tensors_sha256'), dataclasses.asdict(predictor.decode_config),
-                      values], sort_keys=True, default=str)
+                      window_values], sort_keys=True, default=str)
     path = cache / f'{name}_{hashlib.sha256(key.encode()).hexdigest()[:16]}.npz'
     if path.exists():
         with np.load(path, allow_pickle=False) as archive:

@@ -89,9 +89,14 @@ p2r_node:
     # times, and each episode moves the belief once
     map_revisit_s: 10.0
     # an episode this short that gave no box is walking past, no miss: the model only sees furniture that
-    # is used, and a short use often gives no box (10 s with map_miss 0.45: recall 0.40 on the house walks
-    # of docs/SCENE_MAP.md, 0.35 at 5 s with 0.4)
-    map_dwell_s: 10.0
+    # is used, and a short use often gives no box (30 s: recall 0.44 on the house walks of
+    # docs/SCENE_MAP.md, 0.38 at 15 s)
+    map_dwell_s: 30.0
+    # the windows of an episode must give its box this long (each window counting the time since the one
+    # before) for a hit, and each doubling of this plus the support is one hit more: a phantom box lasts a
+    # few windows of the hundred that hold one stay (10 s: no object on the furniture-free real files of
+    # docs/SCENE_MAP.md, 25 at 0 s); a box is held at most window_s, so a shorter window wants less
+    map_support_s: 10.0
     # the footprint is shrunk by this before an upright pelvis inside it refutes the object (the box error
     # of a good box)
     map_pass_margin_m: 0.15
@@ -101,7 +106,7 @@ p2r_node:
     # belief update of an episode with a matching box, as a probability (log-odds added)
     map_hit: 0.7
     # belief update of an episode within reach with no box: weak, since the model misses most real objects
-    # in most windows (0.45: map mAP@0.25 0.30 on the house walks of docs/SCENE_MAP.md; 0.3: 0.14)
+    # in most windows (0.45: map mAP@0.25 0.36 on the house walks of docs/SCENE_MAP.md; 0.3: 0.31)
     map_miss: 0.45
     # belief update of an upright crossing of the footprint: strong, nobody walks through furniture; one
     # crossing refutes an object seen once

@@ -11,9 +11,12 @@ Evidence counts once per episode. Windows overlap heavily (a 120 s window ticked
 one sitting about a hundred times), so counting every window as support would drive the belief of
 anything seen once to certainty. An *episode* is one stay of the person within `reach_m` of an
 object's footprint; the next begins when they come back after `revisit_s` away. Each episode moves
-the belief once: a hit when a window gives a matching box during it, or a miss when none did by the
-time the person has been away `revisit_s` (and only if they stayed `dwell_s`: walking past gives
-the model nothing to see, a real chair included). Walking upright through the footprint is a
+the belief once: a hit when the windows keep giving a matching box during it for `support_s`
+(more support is worth more, on a log scale), or a miss when they did not by the time the person
+has been away `revisit_s` (and only if they stayed `dwell_s`: walking past gives the model nothing
+to see, a real chair included). A box the model gives in one or two windows of the hundred that
+hold the same stay is the model's noise, not an object: on furniture-free motion most phantom
+boxes last a few windows, a used object's most of its episode. Walking upright through the footprint is a
 pass-through, counted once per crossing the same way: nobody stands inside a cabinet. The geometry
 fuses every matching window, because an average does not grow with repetition.
 
@@ -65,19 +68,23 @@ def _probability(log_odds: float) -> float:
 class MapSettings:
     """How windows update the map; the node maps its map_* parameters onto this (reasons there).
 
-    miss and dwell_s are set by bench/scene_map_eval.py on three 20-minute house walks
-    (docs/SCENE_MAP.md): the model misses most real objects in most windows (a window's layout
-    finds about a third of what was used in it), so a miss is weak evidence. At miss 0.4 after a
-    5 s stay the map showed 35 % of the used objects at mAP@0.25 0.27; at 0.45 after a 10 s stay
-    40 % at 0.30, with no duplicates and no id switches either way. A stronger miss (0.3) lost
-    true objects faster than phantoms (recall 0.24).
+    support_s, miss and dwell_s are set by bench/scene_map_eval.py on three 20-minute house walks
+    and five furniture-free real recordings (docs/SCENE_MAP.md). A used object the model finds at
+    all it finds in most windows that hold the use (55-275 of them), a phantom in a few (1-14 on
+    the real recordings): 10 s of support leaves none of the 25 objects the real recordings had
+    at 0 s, and lifts the walks' map mAP@0.25 from 0.32 to 0.36. The model misses most real
+    objects in most windows (a window's layout finds about a third of what was used in it), so a
+    miss is weak evidence, and once phantoms need support it is kept for long stays (30 s) that
+    gave nothing: a stronger miss (0.3) lost true objects faster than phantoms (mAP@0.25 0.31).
     """
 
     match_iou: float = 0.1         # oriented IoU at which a box is the same object
     match_distance_m: float = 0.5  # or centres this close on the floor (small boxes jitter off IoU)
     reach_m: float = 1.0           # the person this close to a footprint could have used the object
     revisit_s: float = 10.0        # away this long, the next approach is a new episode
-    dwell_s: float = 10.0          # an episode this short without a box is walking past, no miss
+    dwell_s: float = 30.0          # an episode this short without a box is walking past, no miss
+    support_s: float = 10.0        # the windows must give the box this long for an episode's hit;
+                                   # one more at each doubling of support_s + the support
     pass_margin_m: float = 0.15    # footprint shrunk by this for the pass-through test (box error)
     upright_share: float = 0.85    # pelvis over the feet at this share of standing height: upright
     hit: float = 0.7               # probabilities: one supported episode
@@ -89,13 +96,13 @@ class MapSettings:
     max_belief: float = 0.97       # beliefs stop here, so a few contrary episodes still count
 
     def __post_init__(self) -> None:
-        for name in ('match_iou', 'match_distance_m', 'reach_m', 'revisit_s', 'dwell_s',
+        for name in ('match_iou', 'match_distance_m', 'reach_m', 'revisit_s', 'dwell_s', 'support_s',
                      'pass_margin_m', 'upright_share', 'hit', 'miss', 'pass_through', 'initial',
                      'delete_below', 'publish_above', 'max_belief'):
             _finite(getattr(self, name), f'map setting {name}')
         if not 0.0 < self.match_iou <= 1.0:
             raise ValueError(f'match_iou must be in (0, 1], got {self.match_iou}')
-        for name in ('match_distance_m', 'reach_m', 'dwell_s', 'pass_margin_m'):
+        for name in ('match_distance_m', 'reach_m', 'dwell_s', 'support_s', 'pass_margin_m'):
             if getattr(self, name) < 0:
                 raise ValueError(f'{name} must be >= 0, got {getattr(self, name)}')
         if self.revisit_s <= 0:
@@ -169,7 +176,8 @@ class _Track:
     """
 
     FIELDS = ('weight', 'center_sum', 'size_sum', 'yaw_cos', 'yaw_sin', 'score_sum', 'spread_sum',
-              'log_odds', 'near_until_ns', 'episode_start_ns', 'episode_credited', 'passed_until_ns')
+              'log_odds', 'near_until_ns', 'episode_start_ns', 'episode_credited', 'passed_until_ns',
+              'episode_support_ns')
 
     def __init__(self, track_id: int, label: str, stamp_ns: int, log_odds: float) -> None:
         self.id, self.label = track_id, label
@@ -182,6 +190,7 @@ class _Track:
         self.near_until_ns: int | None = None      # the last stamp the person was within reach
         self.episode_start_ns: int | None = None   # when the current (or last) episode began
         self.episode_credited = False              # it has had its hit or miss
+        self.episode_support_ns = 0                # how long its windows have given the box in it
         self.passed_until_ns: int | None = None    # the last stamp of an upright crossing
         self._row: np.ndarray | None = None        # row() until the next fuse
 
@@ -318,6 +327,32 @@ def _reachable(points: np.ndarray, rows: np.ndarray, reach_m: float) -> np.ndarr
     return np.flatnonzero((gap * gap).sum(axis=1) <= radius * radius)
 
 
+def _first_of_each_object(rows: np.ndarray, labels: np.ndarray, match_iou: float) -> np.ndarray:
+    """Indices of a layout's boxes (rows (N, 7), best first) that overlap no earlier box of their
+    class by match_iou: the decoder's NMS runs before each box is fitted to its class's sizes, so
+    two boxes that were apart as proposals can come out as one desk twice, and each would become
+    an object of its own.
+    """
+    everyone = np.arange(len(rows))
+    classes = labels.tolist()
+    if len(set(classes)) == len(classes):  # mostly: a layout rarely holds two boxes of a class
+        return everyone
+    pairs = [(a, b) for b in range(len(classes)) for a in range(b) if classes[a] == classes[b]]
+    i, j = np.array(pairs, dtype=np.int64).T
+    # Only footprints whose circumscribed circles meet can overlap.
+    reach = np.hypot(rows[i, 3], rows[i, 4]) + np.hypot(rows[j, 3], rows[j, 4])
+    close = np.hypot(rows[i, 0] - rows[j, 0], rows[i, 1] - rows[j, 1]) < reach / 2.0
+    i, j = i[close], j[close]
+    if len(i):
+        overlap = pair_iou(rows[i], rows[j]) >= match_iou
+        i, j = i[overlap], j[overlap]
+    repeats: set[int] = set()
+    for k in np.argsort(j, kind='stable').tolist():  # as greedy NMS: a repeat suppresses nothing
+        if int(i[k]) not in repeats:
+            repeats.add(int(j[k]))
+    return everyone[[k not in repeats for k in range(len(rows))]] if repeats else everyone
+
+
 def _floor_distances(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """(N, M) distances on the floor between the centres of boxes a (N, 7) and b (M, 7): the values
     of np.linalg.norm over their xy differences, one plane per coordinate (a reduction over a last
@@ -428,6 +463,8 @@ class SceneMap:
         settings = self.settings
         stamp = int(window.timestamps_ns[-1])
         rows, labels, scores = prediction.ml.arrays()
+        single = _first_of_each_object(rows, labels, settings.match_iou)
+        rows, labels, scores = rows[single], labels[single], scores[single]
         spreads = self._spreads(prediction, rows, labels)
         index = self._known()
         self._index = None  # kept again once mended at the end: a failed window leaves none stale
@@ -443,7 +480,7 @@ class SceneMap:
         for i in range(len(rows)):
             if i in taken:
                 continue
-            track = _Track(self._next_id, prediction.ml.boxes[i].label, stamp, _logit(settings.initial))
+            track = _Track(self._next_id, CLASSES[labels[i]], stamp, _logit(settings.initial))
             self._next_id += 1
             self._tracks[track.id] = track
             assigned[len(tracks)] = i
@@ -458,6 +495,10 @@ class SceneMap:
             born = rows[[assigned[k] for k in range(len(index.tracks), len(tracks))]]
             visits.update({len(index.tracks) + b: v for b, v in path.visits(born, settings).items()})
         no_stamps = path.stamps[:0]
+        # What this window adds to a box's support: the time since the window before (at most
+        # revisit_s, a gap in the stream; nothing for a map's first window).
+        period = (min(max(stamp - self.stamp_ns, 0), round(settings.revisit_s * _NS_PER_S))
+                  if self.stamp_ns else 0)
         box_rows, box_scores = rows.tolist(), scores.tolist()
         supported, weakened = [], []
         changed = bool(added)
@@ -473,7 +514,7 @@ class SceneMap:
                 if track.id not in added:
                     supported.append(track.id)
             near, inside = visits.get(k, (no_stamps, no_stamps))
-            self._visit(track, near, stamp, matched, k in seen)
+            self._visit(track, near, stamp, period, matched, k in seen)
             self._crossing(track, inside)
             if track.log_odds < before[0]:
                 weakened.append(track.id)
@@ -554,9 +595,11 @@ class SceneMap:
         nearest = np.where(best < np.inf, best, self.settings.match_distance_m)
         return np.sqrt((nearest ** 2).mean(axis=1)).tolist()
 
-    def _visit(self, track: _Track, near: np.ndarray, stamp: int, matched: bool, seen: bool) -> None:
-        """The episode bookkeeping of one window: a hit, once per episode, when a box matched; a
-        miss when the episode is over (the person away revisit_s) with no box in it.
+    def _visit(self, track: _Track, near: np.ndarray, stamp: int, period: int, matched: bool,
+               seen: bool) -> None:
+        """The episode bookkeeping of one window: a hit, once per episode, when its windows have
+        given a box for support_s (this one adding `period`, ns); a miss when the episode is over
+        (the person away revisit_s) without that.
         """
         settings = self.settings
         gap_ns = round(settings.revisit_s * _NS_PER_S)
@@ -564,16 +607,34 @@ class SceneMap:
             if track.near_until_ns is None or first - track.near_until_ns > gap_ns:
                 self._close_episode(track)
                 track.episode_start_ns, track.episode_credited = first, False
+                track.episode_support_ns = 0
             track.near_until_ns = last
         # A box with the person never within reach (reach_m below the decoder's root margin) is
-        # support once, at its object's birth; later ones wait for an episode to credit.
+        # support once, near its object's birth; later ones wait for an episode to credit.
         near_ever = track.near_until_ns is not None
-        if matched and not track.episode_credited and (near_ever or not track.episodes):
-            track.log_odds = min(track.log_odds + _logit(settings.hit), _logit(settings.max_belief))
-            track.episodes += 1
-            track.episode_credited = near_ever
+        had_hit = track.episode_credited and track.episode_support_ns >= round(settings.support_s * _NS_PER_S)
+        if matched and (had_hit or not track.episode_credited) and (near_ever or not track.episodes):
+            before = self._hits(track.episode_support_ns) if had_hit else 0.0
+            track.episode_support_ns += period
+            gained = self._hits(track.episode_support_ns) - before
+            if gained > 0.0:
+                track.log_odds = min(track.log_odds + gained * _logit(settings.hit),
+                                     _logit(settings.max_belief))
+                track.episodes += not had_hit
+                track.episode_credited = near_ever
         elif not seen and track.near_until_ns is not None and stamp - track.near_until_ns >= gap_ns:
             self._close_episode(track)
+
+    def _hits(self, support_ns: int) -> float:
+        """How many hits an episode's support is worth: none below support_s, one at it, and one
+        more at each doubling of support_s + support: a box the windows keep giving through a long
+        stay is better evidence than one that just passed, but its windows overlap, so not in
+        proportion.
+        """
+        support_s = self.settings.support_s
+        if support_ns < round(support_s * _NS_PER_S):
+            return 0.0
+        return 1.0 if support_s == 0.0 else math.log2(1.0 + support_ns / _NS_PER_S / support_s)
 
     def _close_episode(self, track: _Track) -> None:
         """An episode without a box ends in a miss if the person stayed dwell_s within reach."""
@@ -673,8 +734,12 @@ def _track_from_dict(item: Mapping) -> _Track:
             raise ValueError(f'{name} must be a non-negative integer, got {item[name]!r}')
         setattr(track, name, item[name])
     for name in _Track.FIELDS:
-        value = state[name]
-        if name in ('center_sum', 'size_sum'):
+        # A map saved before episodes counted their support has none in its open episodes.
+        value = state.get(name, 0) if name == 'episode_support_ns' else state[name]
+        if name == 'episode_support_ns':
+            if not _is_int(value) or value < 0:
+                raise ValueError(f'{name} must be a non-negative integer, got {value!r}')
+        elif name in ('center_sum', 'size_sum'):
             if not isinstance(value, list) or len(value) != 3:
                 raise ValueError(f'{name} must be 3 numbers, got {value!r}')
             value = [_finite(v, name) for v in value]

@@ -15,8 +15,10 @@ from p2r_ros.messages.topics import SCENE_TOPIC
 from p2r_ros.ros.replay import Replayer
 from p2r_ros.streaming.scene_map import SceneMap
 
+# A 20 s window holds a box for at most 20 s, so its map wants less support than the default 10 s
+# of the 120 s window: 5 s shows the lamp the windows keep giving.
 SETTINGS = dict(window_s=20.0, min_window_s=5.0, inference_rate_hz=2.0, num_samples=3,
-                input_reliability='reliable', input_depth=2000)
+                input_reliability='reliable', input_depth=2000, map_support_s=5.0)
 SECONDS = 40
 LATCHED = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)

@@ -95,8 +95,10 @@ def _standing_by(x: float, y: float, last_stamp_ns: int, frame_id: str = 'odom')
 
 def test_the_scene_shows_each_object_in_its_own_namespace_and_deletes_the_refuted():
     sent = Recorder()
-    # A miss refutes at once here, so that one window without a box removes an object.
-    output = SceneOutput(SceneMap(MapSettings(miss=0.01, dwell_s=0.0, revisit_s=1.0)), sent, MarkerStyle())
+    # One window's box is support and a miss refutes at once here, so that one window shows an
+    # object and one without a box removes it.
+    output = SceneOutput(SceneMap(MapSettings(miss=0.01, dwell_s=0.0, revisit_s=1.0, support_s=0.0)), sent,
+                         MarkerStyle())
     output.show()
     assert sent.sent == []  # no frame yet: nothing to show, nothing sent
     update = output.take(_prediction('chair', 'desk'), _standing_by(0.5, -0.8, 20_000_000_000))
@@ -107,7 +109,7 @@ def test_the_scene_shows_each_object_in_its_own_namespace_and_deletes_the_refute
     assert shown[0].score == 0.7 and msg.markers[0].header.frame_id == 'odom'
     assert {m.ns for m in msg.markers} == {f'{SCENE_NS_PREFIX}0', f'{SCENE_NS_PREFIX}1'}
     # Back by the chair (x 0) for 12 s, out of the desk's reach, no box, then gone for 12 s.
-    output.scene.settings = MapSettings(miss=0.01, dwell_s=0.0, revisit_s=1.0, reach_m=0.3)
+    output.scene.settings = MapSettings(miss=0.01, dwell_s=0.0, revisit_s=1.0, reach_m=0.3, support_s=0.0)
     near = _standing_by(0.0, -0.4, 35_000_000_000)
     away = _standing_by(-5.0, -0.8, 47_100_000_000)
     window = Trajectory(np.concatenate([near.joints, away.joints]), np.ones((242, 22), bool),

@@ -18,6 +18,9 @@ CHAIR = Box('chair', 0.9, (2.0, 0.0, 0.45), (0.5, 0.5, 0.9), 0.0)
 SOFA = Box('sofa', 0.8, (2.0, 0.0, 0.4), (1.8, 0.9, 0.8), 0.0)
 FAR = (-8.0, -8.0)
 FRONT = (2.0, -0.8)  # where one stands before sitting down at (2, 0), clear of the sofa there
+# One window's box supports an episode, and a 10 s stay without one is a miss: the bookkeeping
+# of a single window each, where the defaults want the box held for support_s over many windows.
+ONE_WINDOW = MapSettings(support_s=0.0, dwell_s=10.0)
 
 
 class Walk:
@@ -77,7 +80,7 @@ def _two_visits() -> Walk:
 
 def test_the_same_chair_in_two_episodes_fuses_into_one_weighted_object():
     walk = _two_visits()
-    scene = SceneMap()
+    scene = SceneMap(ONE_WINDOW)
     first = scene.update(_prediction(CHAIR), walk.window(20))
     second = scene.update(_prediction(_moved(CHAIR, center=(2.1, 0.05, 0.45), score=0.6)),
                           walk.window(walk.seconds))
@@ -98,7 +101,40 @@ def test_a_hundred_overlapping_windows_of_one_sitting_count_once():
         scene.update(_prediction(CHAIR), walk.window(end))
     (chair,) = scene.objects()
     assert chair.windows == 101 and chair.episodes == 1
-    assert chair.belief == pytest.approx(_belief(0.5, 0.7))
+    # 100 s of support is log2(1 + 100 / 10) hits, not 101 of them (which would reach max_belief).
+    assert chair.belief == pytest.approx(1 / (1 + math.exp(-math.log2(11) * _logit(0.7))))
+
+
+def test_a_box_the_windows_hold_for_support_s_supports_its_episode_and_a_brief_one_does_not():
+    walk = Walk().walk((0, 0), FRONT, 4).stay((2, 0), 60, seated=True).walk(FRONT, FAR, 8).stay(FAR, 30)
+    held, brief = SceneMap(), SceneMap()  # the defaults: support_s 10, dwell_s 30
+    for end in range(10, 64):  # a window a second; the map's first adds no time
+        held.update(_prediction(CHAIR), walk.window(end))
+        brief.update(_prediction(CHAIR) if end < 13 else _prediction(), walk.window(end))
+        if end == 19:
+            assert held.shown() == () and held.objects()[0].belief == 0.5  # 9 s held
+        if end == 20:
+            assert held.objects()[0].belief == pytest.approx(0.7)  # 10 s: one hit, shown
+    # 53 s held: a hit more at each doubling of 10 s + support, not one per window.
+    assert held.objects()[0].belief == pytest.approx(1 / (1 + math.exp(-math.log2(6.3) * _logit(0.7))))
+    assert [o.id for o in held.shown()] == [0] and held.objects()[0].episodes == 1
+    assert brief.shown() == () and brief.objects()[0].belief == 0.5
+    # Gone for 38 s after a 60 s stay: the brief box's episode ends in a miss, the held one's not.
+    assert brief.update(_prediction(), walk.window(walk.seconds)).weakened == (0,)
+    assert brief.objects()[0].belief == pytest.approx(_belief(0.5, MapSettings().miss))
+    before = held.objects()[0].belief
+    assert held.update(_prediction(), walk.window(walk.seconds)).weakened == ()
+    assert held.objects()[0].belief == before
+
+
+def test_a_layout_that_gives_one_desk_twice_makes_one_object():
+    desk = Box('desk', 0.9, (2.0, 0.0, 0.37), (1.3, 0.7, 0.74), 0.0)
+    twice = _moved(desk, center=(2.0, 0.2, 0.37), score=0.7)   # IoU 0.56 with the first
+    beside = _moved(desk, center=(2.0, 1.0, 0.37), score=0.6)  # another desk, clear of both
+    scene = SceneMap()
+    assert scene.update(_prediction(desk, twice, beside), _two_visits().window(20)).added == (0, 1)
+    np.testing.assert_allclose([o.box.center for o in scene.objects()], [(2.0, 0.0, 0.37), (2.0, 1.0, 0.37)])
+    assert [o.windows for o in scene.objects()] == [1, 1]
 
 
 def test_a_chair_and_a_sofa_at_one_spot_stay_two_objects():
@@ -114,7 +150,7 @@ def test_an_object_the_person_walks_through_is_refuted_and_removed():
     # A phantom chair where the person stood exercising, then they walk straight through it.
     walk = (Walk().walk((0, 0), (1.2, 0), 4).stay((1.2, 0), 20).walk((1.2, 0), FAR, 8).stay(FAR, 20)
             .walk(FAR, (4, 0), 12).walk((4, 0), (0, 0), 4))
-    scene = SceneMap()
+    scene = SceneMap(ONE_WINDOW)
     assert scene.update(_prediction(CHAIR), walk.window(24)).added == (0,)
     assert [o.id for o in scene.shown()] == [0]
     update = scene.update(_prediction(), walk.window(walk.seconds))
@@ -125,14 +161,14 @@ def test_an_object_the_person_walks_through_is_refuted_and_removed():
 def test_a_stay_without_a_box_weakens_and_walking_past_does_not():
     walk = (Walk().walk((0, 0), FRONT, 4).stay((2, 0), 20, seated=True).walk(FRONT, FAR, 8)
             .stay(FAR, 30).walk(FAR, (2.0, 0.9), 8).walk((2.0, 0.9), (-2.0, 4.0), 3).stay((-2, 4), 15))
-    scene = SceneMap()
+    scene = SceneMap(ONE_WINDOW)
     scene.update(_prediction(CHAIR), walk.window(24))
     passing = scene.update(_prediction(), walk.window(walk.seconds))  # walked by, no box: no evidence
     assert passing.weakened == () and scene.objects()[0].belief == pytest.approx(_belief(0.5, 0.7))
     walk.walk((-2, 4), (2, 0.6), 6).stay((2, 0.6), 20).walk((2, 0.6), FAR, 8).stay(FAR, 15)
     stayed = scene.update(_prediction(), walk.window(walk.seconds))  # 20 s beside it (dwell_s 10), no box
     assert stayed.weakened == (0,)
-    assert scene.objects()[0].belief == pytest.approx(_belief(0.5, 0.7, MapSettings().miss))
+    assert scene.objects()[0].belief == pytest.approx(_belief(0.5, 0.7, ONE_WINDOW.miss))
 
 
 def test_an_object_the_person_never_comes_near_again_is_kept():
@@ -203,6 +239,18 @@ def test_save_and_load_keep_ids_beliefs_stamps_and_the_fusion(tmp_path):
     assert a == b and loaded.to_dict() == scene.to_dict()  # it goes on exactly where it stopped
     new = loaded.update(_prediction(_moved(CHAIR, center=(-3.0, 0.0, 0.45))), walk.window(walk.seconds))
     assert new.added == (4,)  # ids are never given twice, not even after a clear and a restart
+
+
+def test_a_map_saved_before_episodes_counted_their_support_loads_with_none(tmp_path):
+    walk = _two_visits()
+    scene = SceneMap()
+    scene.update(_prediction(CHAIR), walk.window(20))
+    scene.update(_prediction(CHAIR), walk.window(24))
+    data = scene.to_dict()
+    assert data['objects'][0]['fusion'].pop('episode_support_ns') == 4_000_000_000
+    loaded = SceneMap.from_dict(data)
+    assert loaded.objects() == scene.objects()
+    assert loaded.to_dict()['objects'][0]['fusion']['episode_support_ns'] == 0
 
 
 def _write(path, text):
