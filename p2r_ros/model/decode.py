@@ -24,7 +24,9 @@ cheaper: greedy NMS visits boxes by falling objectness, so a box is only ever su
 higher-scoring boxes, which pass the threshold whenever it does.
 
 Two modes: 'publish' emits each survivor once, labelled by the output's label (argmax, or the
-sampled class of a hypothesis), thresholded at publish_threshold (0.5); 'evaluate' thresholds at
+sampled class of a hypothesis), thresholded at publish_threshold (0.5), and, since the class fit
+can grow two boxes that were apart as proposals into one desk twice, drops a box that overlaps a
+better one of its class by more than nms_iou after the fit (once_per_object); 'evaluate' thresholds at
 eval_threshold (0.05) and emits one copy per class scored p_obj * p_cls, as the official
 per_class_proposal evaluation. Either way score = objectness x class probability and the rows come
 sorted by score, highest first.
@@ -358,15 +360,34 @@ def decode_boxes(out: BoxOutputs, root: torch.Tensor, config: DecodeConfig,
     splits = np.cumsum([len(d) for d in result])[:-1]
     for d, boxes in zip(result, np.split(fitted, splits), strict=True):
         d.boxes = boxes
-    if not config.free_path:
-        return result
-    # Rows that share a root (a window's hypotheses) take one path test together.
-    if shared_root:
-        keep = np.split(off_the_path(fitted, labels_all, roots[0], config.free_path_margin), splits)
-    else:
-        keep = [off_the_path(d.boxes, d.labels, roots[i], config.free_path_margin)
-                for i, d in enumerate(result)]
-    return [d.rows(k) for d, k in zip(result, keep, strict=True)]
+    if config.free_path:
+        # Rows that share a root (a window's hypotheses) take one path test together.
+        if shared_root:
+            keep = np.split(off_the_path(fitted, labels_all, roots[0], config.free_path_margin), splits)
+        else:
+            keep = [off_the_path(d.boxes, d.labels, roots[i], config.free_path_margin)
+                    for i, d in enumerate(result)]
+        result = [d.rows(k) for d, k in zip(result, keep, strict=True)]
+    if mode == 'publish':
+        result = [d.rows(once_per_object(d.boxes, d.labels, d.scores, config.nms_iou)) for d in result]
+    return result
+
+
+def once_per_object(boxes: np.ndarray, labels: np.ndarray, scores: np.ndarray,
+                    iou_threshold: float) -> np.ndarray:
+    """(N,) bool: the boxes (N, 7) that overlap no better-scored box of their label by more than
+    iou_threshold (axis-aligned, as the proposals' NMS): greedy NMS within each class.
+    """
+    keep = np.ones(len(boxes), dtype=bool)
+    classes = labels.tolist()
+    if len(set(classes)) == len(classes):  # mostly: a layout rarely holds two boxes of a class
+        return keep
+    for label in set(classes):
+        mine = np.flatnonzero(labels == label)
+        if len(mine) > 1:
+            keep[mine] = False
+            keep[mine[nms(boxes[mine], scores[mine], iou_threshold, oriented=False)]] = True
+    return keep
 
 
 def unseated(boxes: np.ndarray, labels: np.ndarray, probs: np.ndarray, resting_root: np.ndarray,

@@ -327,32 +327,6 @@ def _reachable(points: np.ndarray, rows: np.ndarray, reach_m: float) -> np.ndarr
     return np.flatnonzero((gap * gap).sum(axis=1) <= radius * radius)
 
 
-def _first_of_each_object(rows: np.ndarray, labels: np.ndarray, match_iou: float) -> np.ndarray:
-    """Indices of a layout's boxes (rows (N, 7), best first) that overlap no earlier box of their
-    class by match_iou: the decoder's NMS runs before each box is fitted to its class's sizes, so
-    two boxes that were apart as proposals can come out as one desk twice, and each would become
-    an object of its own.
-    """
-    everyone = np.arange(len(rows))
-    classes = labels.tolist()
-    if len(set(classes)) == len(classes):  # mostly: a layout rarely holds two boxes of a class
-        return everyone
-    pairs = [(a, b) for b in range(len(classes)) for a in range(b) if classes[a] == classes[b]]
-    i, j = np.array(pairs, dtype=np.int64).T
-    # Only footprints whose circumscribed circles meet can overlap.
-    reach = np.hypot(rows[i, 3], rows[i, 4]) + np.hypot(rows[j, 3], rows[j, 4])
-    close = np.hypot(rows[i, 0] - rows[j, 0], rows[i, 1] - rows[j, 1]) < reach / 2.0
-    i, j = i[close], j[close]
-    if len(i):
-        overlap = pair_iou(rows[i], rows[j]) >= match_iou
-        i, j = i[overlap], j[overlap]
-    repeats: set[int] = set()
-    for k in np.argsort(j, kind='stable').tolist():  # as greedy NMS: a repeat suppresses nothing
-        if int(i[k]) not in repeats:
-            repeats.add(int(j[k]))
-    return everyone[[k not in repeats for k in range(len(rows))]] if repeats else everyone
-
-
 def _floor_distances(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """(N, M) distances on the floor between the centres of boxes a (N, 7) and b (M, 7): the values
     of np.linalg.norm over their xy differences, one plane per coordinate (a reduction over a last
@@ -463,8 +437,6 @@ class SceneMap:
         settings = self.settings
         stamp = int(window.timestamps_ns[-1])
         rows, labels, scores = prediction.ml.arrays()
-        single = _first_of_each_object(rows, labels, settings.match_iou)
-        rows, labels, scores = rows[single], labels[single], scores[single]
         spreads = self._spreads(prediction, rows, labels)
         index = self._known()
         self._index = None  # kept again once mended at the end: a failed window leaves none stale
@@ -480,7 +452,7 @@ class SceneMap:
         for i in range(len(rows)):
             if i in taken:
                 continue
-            track = _Track(self._next_id, CLASSES[labels[i]], stamp, _logit(settings.initial))
+            track = _Track(self._next_id, prediction.ml.boxes[i].label, stamp, _logit(settings.initial))
             self._next_id += 1
             self._tracks[track.id] = track
             assigned[len(tracks)] = i

@@ -12,6 +12,7 @@ from p2r_ros.core.classes import CLASS_INDEX, NUM_CLASSES, SEAT_CLASSES
 from p2r_ros.model import BoxOutputs, DecodeConfig, decode_boxes
 from p2r_ros.model.decode import (
     class_sizes,
+    once_per_object,
     passing_objectness,
     set_on_floor,
     sizes_from_json,
@@ -288,6 +289,42 @@ def test_decode_fits_sizes_to_the_class_before_the_floor():
     np.testing.assert_allclose(own.boxes[0, 3:6], [0.8, 0.6, 0.8], rtol=1e-6)
     with pytest.raises(ValueError, match='sizes must have shape'):
         decode_boxes(out, root, config, sizes=sizes[:3])
+
+
+def test_a_published_layout_holds_no_two_boxes_of_a_class_that_the_class_fit_made_overlap():
+    # Two small desk proposals side by side (touching, IoU 0: both pass the proposals' NMS) grow
+    # into desks 0.8 m deep that overlap by half.
+    rows = [((1.0, 0.5, 0.37), 0.9), ((1.0, 0.9, 0.37), 0.8)]
+    class_logits = torch.zeros(1, 2, NUM_CLASSES)
+    class_logits[0, :, CLASS_INDEX['desk']] = 3.0
+    out = BoxOutputs(center=torch.tensor([[c for c, _ in rows]]),
+                     log_size=torch.full((1, 2, 3), 0.4).log().clone(),
+                     heading=torch.tensor([[(0.0, 1.0)] * 2]),
+                     objectness_logits=torch.tensor([[[0.0, _logit(p)] for _, p in rows]]),
+                     class_logits=class_logits, evidence_logits=torch.full((1, 2), math.inf),
+                     labels=class_logits.argmax(-1))
+    x = torch.linspace(0, 4, 50)
+    root = torch.stack([x, torch.zeros(50), torch.full((50,), 0.9)], -1)[None]
+    sizes = np.full((NUM_CLASSES, 1, 3), np.nan)
+    sizes[CLASS_INDEX['desk']] = [1.4, 0.8, 0.74]
+    config = dataclasses.replace(DecodeConfig.from_preset('small'), size_prior=1.0)
+    [as_proposals] = decode_boxes(out, root, config)  # no class fit: both stay
+    assert as_proposals.slots.tolist() == [0, 1]
+    [published] = decode_boxes(out, root, config, sizes=sizes)
+    assert published.slots.tolist() == [0] and published.label_names == ['desk']
+    np.testing.assert_allclose(published.boxes[0, 3:6], [1.4, 0.8, 0.74], rtol=1e-6)
+    [evaluated] = decode_boxes(out, root, config, mode='evaluate', sizes=sizes)  # the paper's copies
+    assert sorted(set(evaluated.slots[evaluated.labels == CLASS_INDEX['desk']].tolist())) == [0, 1]
+
+
+def test_once_per_object_keeps_the_best_box_of_each_class_at_one_spot():
+    boxes = np.array([[0.0, 0.0, 0.4, 1.0, 1.0, 0.8, 0.0], [0.2, 0.0, 0.4, 1.0, 1.0, 0.8, 0.0],
+                      [0.1, 0.0, 0.4, 1.0, 1.0, 0.8, 0.0], [3.0, 0.0, 0.4, 1.0, 1.0, 0.8, 0.0]])
+    labels = np.array([CLASS_INDEX['desk'], CLASS_INDEX['desk'], CLASS_INDEX['chair'], CLASS_INDEX['desk']])
+    scores = np.array([0.5, 0.9, 0.7, 0.6])
+    # The better desk stays, the chair at the same spot is another class, the far desk another desk.
+    assert once_per_object(boxes, labels, scores, 0.1).tolist() == [False, True, True, True]
+    assert once_per_object(boxes[[0, 2]], labels[[0, 2]], scores[[0, 2]], 0.1).all()
 
 
 def test_decode_sets_each_class_copy_down_by_its_own_class():

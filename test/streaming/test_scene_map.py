@@ -127,16 +127,6 @@ def test_a_box_the_windows_hold_for_support_s_supports_its_episode_and_a_brief_o
     assert held.objects()[0].belief == before
 
 
-def test_a_layout_that_gives_one_desk_twice_makes_one_object():
-    desk = Box('desk', 0.9, (2.0, 0.0, 0.37), (1.3, 0.7, 0.74), 0.0)
-    twice = _moved(desk, center=(2.0, 0.2, 0.37), score=0.7)   # IoU 0.56 with the first
-    beside = _moved(desk, center=(2.0, 1.0, 0.37), score=0.6)  # another desk, clear of both
-    scene = SceneMap()
-    assert scene.update(_prediction(desk, twice, beside), _two_visits().window(20)).added == (0, 1)
-    np.testing.assert_allclose([o.box.center for o in scene.objects()], [(2.0, 0.0, 0.37), (2.0, 1.0, 0.37)])
-    assert [o.windows for o in scene.objects()] == [1, 1]
-
-
 def test_a_chair_and_a_sofa_at_one_spot_stay_two_objects():
     walk = _two_visits()
     scene = SceneMap()
