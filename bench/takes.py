@@ -4,8 +4,9 @@ Single-interaction takes: --seconds of a sequence centred on one target interact
 other target in them; free takes: as long, using nothing. Printed for both predictors: the
 take-level scores of the real-take comparison in docs/MODEL.md (class-agnostic AP@0.25, takes
 with a box of IoU >= 0.25, seated takes with a seat-class box under the pelvis, stray boxes per
-take, boxes per minute where nothing is used), optionally with 5 cm joint noise or a lower
-rate (at most the stored 5 Hz: subsampling can only slow a source down).
+take, boxes per minute where nothing is used), over all single-interaction takes and over the
+seated ones alone (sit, lie, type: the kind of the real takes), optionally with 5 cm joint noise
+or a lower rate (at most the stored 5 Hz: subsampling can only slow a source down).
 
     OMP_NUM_THREADS=2 .venv/bin/python bench/takes.py --data data/generated/v2 --split s1/test \
         [--every 2] [--noise 0.05] [--rate 2.5]
@@ -15,7 +16,7 @@ import numpy as np
 import torch
 
 from p2r_ros.training.seat_rule import SeatRule
-from p2r_ros.training.takes import cut_takes, degrade, take_scores
+from p2r_ros.training.takes import SEATED_USES, cut_takes, degrade, take_scores
 from p2r_ros.training.validation import parse_part, part_parser
 
 
@@ -40,8 +41,12 @@ def main() -> None:
     print('| predictor | class-agnostic AP@0.25 | takes with IoU >= 0.25 | seat under the sitting '
           'pelvis | best box of a plausible class | stray boxes per take | boxes per minute using '
           'nothing |\n|---|---|---|---|---|---|---|')
-    for name, who in (('P2R-Net', predictor), ('seat rule', SeatRule())):
-        s = take_scores(who, single, free, args.threshold)
+    # The real takes the targets are set on are all seated (sit, lie): their kind alone as well.
+    seated = [take for take in single if take.kind in SEATED_USES]
+    for name, who, takes in (('P2R-Net', predictor, single), ('seat rule', SeatRule(), single),
+                             ('P2R-Net, seated takes', predictor, seated),
+                             ('seat rule, seated takes', SeatRule(), seated)):
+        s = take_scores(who, takes, free, args.threshold)
         print(f'| {name} | {s["agnostic_ap@0.25"]:.2f} | {s["hit@0.25"]:.2f} | '
               f'{s["seat_under_pelvis"]:.2f} ({s["seated_takes"]}) | {s["plausible_class"]:.2f} | '
               f'{s["strays_per_take"]:.2f} | '
