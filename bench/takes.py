@@ -5,7 +5,7 @@ other target in them; free takes: as long, using nothing. Printed for both predi
 take-level scores of the real-take comparison in docs/MODEL.md (class-agnostic AP@0.25, takes
 with a box of IoU >= 0.25, seated takes with a seat-class box under the pelvis, stray boxes per
 take, boxes per minute where nothing is used), over all single-interaction takes and over the
-seated ones alone (sit, lie, type: the kind of the real takes), optionally with 5 cm joint noise
+ones that sit or lie on a seat alone (the kind of the real takes), optionally with 5 cm joint noise
 or a lower rate (at most the stored 5 Hz: subsampling can only slow a source down).
 
     OMP_NUM_THREADS=2 .venv/bin/python bench/takes.py --data data/generated/v2 --split s1/test \
@@ -16,8 +16,10 @@ import numpy as np
 import torch
 
 from p2r_ros.training.seat_rule import SeatRule
-from p2r_ros.training.takes import SEATED_USES, cut_takes, degrade, take_scores
+from p2r_ros.training.takes import cut_takes, degrade, take_scores
 from p2r_ros.training.validation import parse_part, part_parser
+
+SEAT_USES = ('sit', 'lie')  # a seat is the take's object
 
 
 def main() -> None:
@@ -41,11 +43,12 @@ def main() -> None:
     print('| predictor | class-agnostic AP@0.25 | takes with IoU >= 0.25 | seat under the sitting '
           'pelvis | best box of a plausible class | stray boxes per take | boxes per minute using '
           'nothing |\n|---|---|---|---|---|---|---|')
-    # The real takes the targets are set on are all seated (sit, lie): their kind alone as well.
-    seated = [take for take in single if take.kind in SEATED_USES]
+    # The real takes the targets are set on each sit or lie on a seat: that kind alone as well (a
+    # typing take's object is the desk, and the chair under the typist is no target).
+    on_seats = [take for take in single if take.kind in SEAT_USES]
     for name, who, takes in (('P2R-Net', predictor, single), ('seat rule', SeatRule(), single),
-                             ('P2R-Net, seated takes', predictor, seated),
-                             ('seat rule, seated takes', SeatRule(), seated)):
+                             ('P2R-Net, sit and lie takes', predictor, on_seats),
+                             ('seat rule, sit and lie takes', SeatRule(), on_seats)):
         s = take_scores(who, takes, free, args.threshold)
         print(f'| {name} | {s["agnostic_ap@0.25"]:.2f} | {s["hit@0.25"]:.2f} | '
               f'{s["seat_under_pelvis"]:.2f} ({s["seated_takes"]}) | {s["plausible_class"]:.2f} | '
