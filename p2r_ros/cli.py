@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from p2r_ros.core.entry import debugging, run_program
+from p2r_ros.core.entry import debugging, run_program, signals_deferred
 from p2r_ros.core.files import check_outputs
 
 if TYPE_CHECKING:  # the commands import what they need when they run, to start fast
@@ -534,7 +534,13 @@ def replay_main(argv: list[str] | None = None) -> int:
 def _ros_program(module: str, argv: list[str] | None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = debugging(argv)
-    return run_program(lambda: importlib.import_module(module).main(argv), debug, interrupted_code=0)
+
+    def body() -> int:
+        with signals_deferred():  # a signal during torch's import would abort the process
+            program = importlib.import_module(module)
+        return program.main(argv)
+
+    return run_program(body, debug, interrupted_code=0)
 
 
 if __name__ == '__main__':

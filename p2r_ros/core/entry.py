@@ -56,6 +56,29 @@ def signals_interrupt() -> Iterator[None]:
             signal.signal(signum, handler)
 
 
+@contextmanager
+def signals_deferred() -> Iterator[None]:
+    """Within the block SIGINT and SIGTERM are noted, not raised; Interrupted is raised for the
+    first of them once the block is done. torch's import runs Python modules from its C++ start-up,
+    and an exception raised in one of those cannot unwind through the C++ frames: the process
+    aborts ('terminate called ... Interrupted') instead of exiting cleanly. Main thread only, as
+    signals_interrupt.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    arrived: list[int] = []
+    previous = {s: signal.signal(s, lambda signum, _frame: arrived.append(signum))
+                for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+    if arrived:
+        raise Interrupted(arrived[0])
+
+
 def debugging(argv: list[str]) -> bool:
     """Whether tracebacks are wanted: `--debug` among argv (removed from it) or P2R_DEBUG=1."""
     wanted = '--debug' in argv
