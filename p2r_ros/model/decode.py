@@ -56,6 +56,7 @@ from p2r_ros.core.geometry import (
 from p2r_ros.core.skeleton import UPRIGHT_PELVIS_HEIGHT
 from p2r_ros.model.config import PresetSection
 from p2r_ros.model.p2rnet import BoxOutputs
+from p2r_ros.model.posture import RESTING_PELVIS_HEIGHT
 
 MODES: tuple[str, ...] = ('publish', 'evaluate')
 _ON_FLOOR = np.array([name in FLOOR_CLASSES for name in CLASSES])
@@ -423,7 +424,8 @@ def off_the_path(boxes: np.ndarray, labels: np.ndarray, root: np.ndarray,
     leaves possible: every seat-class box, and the others whose footprint, shrunk by `margin` on
     every side, the path does not cross while the pelvis is at least UPRIGHT_PELVIS_HEIGHT up
     (p2r_ros.core.skeleton; stooping to a cabinet or kneeling at an oven it drops below, closer to
-    the object than a standing person comes).
+    the object than a standing person comes) or below RESTING_PELVIS_HEIGHT (p2r_ros.model.posture:
+    sitting or lying on the floor itself, where no cabinet stands either).
 
     A standing or walking person's pelvis never passes over a cabinet, a desk or a stove: the
     space it went through is free. Phantoms on real motion that uses no furniture (putting things
@@ -437,6 +439,6 @@ def off_the_path(boxes: np.ndarray, labels: np.ndarray, root: np.ndarray,
     if not keep.all():
         core = boxes[~keep].copy()
         core[:, 3:5] = np.maximum(core[:, 3:5] - 2.0 * margin, 0.0)
-        keep[~keep] = ~path_crosses_footprints(root, core,
-                                               walked=root[:, 2] >= UPRIGHT_PELVIS_HEIGHT)
+        occupied = (root[:, 2] >= UPRIGHT_PELVIS_HEIGHT) | (root[:, 2] < RESTING_PELVIS_HEIGHT)
+        keep[~keep] = ~path_crosses_footprints(root, core, walked=occupied)
     return keep

@@ -128,6 +128,10 @@ def test_free_path_drops_boxes_of_non_seat_classes_on_the_root_path():
     out, root = _one_proposal('cabinet')
     kneeling = root * torch.tensor([1.0, 1.0, 0.6 / 0.9])  # the pelvis at 0.6 m all along
     assert decode_boxes(out, kneeling, config)[0].label_names == ['cabinet']
+    squatting = root * torch.tensor([1.0, 1.0, 0.3 / 0.9])  # sitting on the heels: 0.3 m
+    assert decode_boxes(out, squatting, config)[0].label_names == ['cabinet']
+    on_the_floor = root * torch.tensor([1.0, 1.0, 0.15 / 0.9])  # sitting or lying on the floor
+    assert len(decode_boxes(out, on_the_floor, config)[0]) == 0
     [det] = decode_boxes(out, root, config, mode='evaluate')  # only the seat classes' copies stay
     assert sorted(det.label_names) == sorted(['bed', 'bench', 'chair', 'sofa', 'toilet'])
     with pytest.raises(ValueError, match='free_path_margin'):
