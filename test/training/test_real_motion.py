@@ -6,15 +6,19 @@ publish threshold) is a phantom. The target is at most 0.2 phantom boxes per min
 weights publish 2.10 over all clips and 0.17 on the five long files, the only ones as long as
 the node's shortest window (without the decoder's seat evidence: 3.50 and 0.69), so the test
 holds the measured levels as guards against regressions until the target is met everywhere (docs/MODEL.md,
-"On real people"). The Pose2Room demo trajectory (the paper's simulator) sits twice.
+"On real people"). The Pose2Room demo trajectory (the paper's simulator) sits twice. The scene
+map of the long files, fed every window the node would run, shows nothing (docs/SCENE_MAP.md).
 """
 
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
 
+from p2r_ros.bags.map_replay import record_windows, replay
 from p2r_ros.core.classes import SEAT_CLASSES
 from p2r_ros.inference.inputs import load_trajectory
+from p2r_ros.streaming.params import defaults, make_map_settings
 from p2r_ros.streaming.stream import StreamSettings
 from p2r_ros.training.phantoms import ALL, LONG, NODE_MIN_WINDOW_S, SHORT, count_phantoms
 from p2r_ros.training.seat_rule import SeatRule
@@ -63,3 +67,18 @@ def test_every_seated_stop_of_the_demo_gets_a_seat(shipped_predictor, demo_joint
     for reading in sitting:
         assert reading.seat is not None, f'no seat under the pelvis at {reading.start_s} s'
         assert reading.seat.label in SEAT_CLASSES  # published: its objectness passed 0.5
+
+
+def test_the_scene_map_of_the_long_files_stays_empty(shipped_predictor):
+    # Offline processing with the node's defaults, every window from the 10 s start-up on: the
+    # windows do give boxes near the person, but none held for map_support_s of them.
+    values = defaults()
+    held = 0
+    for path in [p for p in CLIPS if p.name.startswith('long_')]:
+        traj = load_trajectory(path)
+        windows, scene = record_windows(traj, shipped_predictor, values)
+        assert len(windows) > 40 and scene.shown() == (), (path.name, scene.shown())
+        # The same windows, each box an object's support at once: phantom objects appear.
+        *_, (brief, _) = replay(traj, windows, replace(make_map_settings(values), support_s=0.0))
+        held += len(brief.shown())
+    assert held >= 20, held  # 25 with the shipped weights
