@@ -40,20 +40,28 @@ def _interrupt(signum: int, _frame: object) -> None:
 
 
 @contextmanager
-def signals_interrupt() -> Iterator[None]:
-    """Within the block SIGINT and SIGTERM raise Interrupted (a ROS process inside it installs
-    its own handlers and puts these back); the previous handlers return after it. Only the main
-    thread can take signals: elsewhere the block changes nothing.
+def _signal_handler(handler: Callable[[int, object], None]) -> Iterator[None]:
+    """`handler` takes SIGINT and SIGTERM within the block; the previous handlers return after it.
+    Only the main thread can take signals: elsewhere the block changes nothing.
     """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    previous = {s: signal.signal(s, _interrupt) for s in (signal.SIGINT, signal.SIGTERM)}
+    previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         yield
     finally:
-        for signum, handler in previous.items():
-            signal.signal(signum, handler)
+        for signum, old in previous.items():
+            signal.signal(signum, old)
+
+
+@contextmanager
+def signals_interrupt() -> Iterator[None]:
+    """Within the block SIGINT and SIGTERM raise Interrupted (a ROS process inside it installs
+    its own handlers and puts these back). Main thread only (_signal_handler).
+    """
+    with _signal_handler(_interrupt):
+        yield
 
 
 @contextmanager
@@ -61,20 +69,11 @@ def signals_deferred() -> Iterator[None]:
     """Within the block SIGINT and SIGTERM are noted, not raised; Interrupted is raised for the
     first of them once the block is done. torch's import runs Python modules from its C++ start-up,
     and an exception raised in one of those cannot unwind through the C++ frames: the process
-    aborts ('terminate called ... Interrupted') instead of exiting cleanly. Main thread only, as
-    signals_interrupt.
+    aborts ('terminate called ... Interrupted') instead of exiting cleanly. Main thread only.
     """
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
     arrived: list[int] = []
-    previous = {s: signal.signal(s, lambda signum, _frame: arrived.append(signum))
-                for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
+    with _signal_handler(lambda signum, _frame: arrived.append(signum)):
         yield
-    finally:
-        for signum, handler in previous.items():
-            signal.signal(signum, handler)
     if arrived:
         raise Interrupted(arrived[0])
 
