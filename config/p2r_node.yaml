@@ -89,8 +89,8 @@ p2r_node:
     # times, and each episode moves the belief once
     map_revisit_s: 10.0
     # an episode this short that gave no box is walking past, no miss: the model only sees furniture that
-    # is used, and a short use often gives no box (30 s: recall 0.44 on the house walks of
-    # docs/SCENE_MAP.md, 0.38 at 15 s)
+    # is used, and a short use often gives no box (30 s: map mAP@0.25 0.378 and recall 0.45 on the seven
+    # house walks of docs/SCENE_MAP.md, 0.372 and 0.44 at 10 s)
     map_dwell_s: 30.0
     # the windows of an episode must give its box this long (each window counting the time since the one
     # before) for a hit, and each doubling of this plus the support is one hit more: a phantom box lasts a
@@ -106,7 +106,7 @@ p2r_node:
     # belief update of an episode with a matching box, as a probability (log-odds added)
     map_hit: 0.7
     # belief update of an episode within reach with no box: weak, since the model misses most real objects
-    # in most windows (0.45: map mAP@0.25 0.36 on the house walks of docs/SCENE_MAP.md; 0.3: 0.31)
+    # in most windows (0.45: map mAP@0.25 0.378 on the seven house walks of docs/SCENE_MAP.md; 0.3: 0.376)
     map_miss: 0.45
     # belief update of an upright crossing of the footprint: strong, nobody walks through furniture; one
     # crossing refutes an object seen once

@@ -128,8 +128,8 @@ PARAMS: tuple[Param, ...] = (
           'a hundred times, and each episode moves the belief once', low=0.1, high=3600.0),
     Param('map_dwell_s', _default(MapSettings, 'dwell_s'),
           'an episode this short that gave no box is walking past, no miss: the model only sees '
-          'furniture that is used, and a short use often gives no box (30 s: recall 0.44 on the '
-          'house walks of docs/SCENE_MAP.md, 0.38 at 15 s)',
+          'furniture that is used, and a short use often gives no box (30 s: map mAP@0.25 0.378 '
+          'and recall 0.45 on the seven house walks of docs/SCENE_MAP.md, 0.372 and 0.44 at 10 s)',
           low=0.0, high=3600.0),
     Param('map_support_s', _default(MapSettings, 'support_s'),
           'the windows of an episode must give its box this long (each window counting the time '
@@ -148,8 +148,8 @@ PARAMS: tuple[Param, ...] = (
           low=0.501, high=0.999),
     Param('map_miss', _default(MapSettings, 'miss'),
           'belief update of an episode within reach with no box: weak, since the model misses most '
-          'real objects in most windows (0.45: map mAP@0.25 0.36 on the house walks of '
-          'docs/SCENE_MAP.md; 0.3: 0.31)', low=0.001, high=0.499),
+          'real objects in most windows (0.45: map mAP@0.25 0.378 on the seven house walks of '
+          'docs/SCENE_MAP.md; 0.3: 0.376)', low=0.001, high=0.499),
     Param('map_pass_through', _default(MapSettings, 'pass_through'),
           'belief update of an upright crossing of the footprint: strong, nobody walks through '
           'furniture; one crossing refutes an object seen once', low=0.001, high=0.499),

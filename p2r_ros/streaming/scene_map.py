@@ -72,10 +72,11 @@ class MapSettings:
     and five furniture-free real recordings (docs/SCENE_MAP.md). A used object the model finds at
     all it finds in most windows that hold the use (55-275 of them), a phantom in a few (1-14 on
     the real recordings): 10 s of support leaves none of the 25 objects the real recordings had
-    at 0 s, and lifts the walks' map mAP@0.25 from 0.32 to 0.36. The model misses most real
-    objects in most windows (a window's layout finds about a third of what was used in it), so a
-    miss is weak evidence, and once phantoms need support it is kept for long stays (30 s) that
-    gave nothing: a stronger miss (0.3) lost true objects faster than phantoms (mAP@0.25 0.31).
+    at 0 s, and lifts the three walks' map mAP@0.25 from 0.32 to 0.37 (0.343 to 0.378 over seven
+    walks, four of them made to check it). The model misses most real objects in most windows (a
+    window's layout finds about a third of what was used in it), so a miss is weak evidence, and
+    once phantoms need support it is kept for long stays (30 s) that gave nothing (10 s: 0.372
+    over the seven).
     """
 
     match_iou: float = 0.1         # oriented IoU at which a box is the same object
