@@ -57,7 +57,7 @@ decode:
   size_templates: 3         # typical sizes per class, k-means of the training targets' log sizes
   size_prior: 0.85          # a box's log size: 0.85 the nearest of its class's, 0.15 its own
   floor_gap: 1.0            # m: a floor-class box with its bottom this near the floor stands on it
-  free_path: true           # drop a non-seat box whose footprint the upright root path crosses
+  free_path: true           # drop a non-seat box the upright root path crosses or a foot stood in
   free_path_margin: 0.1     # m: ...the footprint shrunk by this on every side
   seat_evidence: true       # a chair, bench, sofa or bed needs a resting body over it
   seat_evidence_margin: 0.3 # m: ...within the box grown by this on every side

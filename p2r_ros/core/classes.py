@@ -20,6 +20,10 @@ SEAT_CLASSES: frozenset[str] = frozenset({'bed', 'bench', 'chair', 'sofa', 'toil
 # model tells a toilet by that alone.
 RESTED_ON_CLASSES: frozenset[str] = SEAT_CLASSES - {'toilet'}
 
+# The classes a seated person puts their feet under (a desk's knee space): every other class
+# that is not rested on holds no foot (DecodeConfig.free_path).
+KNEE_SPACE_CLASSES: frozenset[str] = frozenset({'desk'})
+
 # The classes whose objects stand on the floor: always in the generator's rooms (which put
 # faucets, microwaves and monitors on other furniture, and lamps and computers on either), and
 # almost always in homes. Decoding sets a box of these classes down on the floor when its bottom

@@ -139,14 +139,14 @@ class Predictor:
         return enc, list(offsets)
 
     def _layouts(self, out: BoxOutputs, root: torch.Tensor, resting: torch.Tensor,
-                 offsets: Sequence[np.ndarray], trajs: Sequence[Trajectory],
+                 feet: torch.Tensor, offsets: Sequence[np.ndarray], trajs: Sequence[Trajectory],
                  threshold: float | None) -> list[Layout]:
         """The layout of each batch row of `out`, row i in the model frame of offsets[i] and
         stamped by trajs[i].
         """
         layouts = []
         found = decode_boxes(out, root, self.decode_config, 'publish', threshold, self.class_sizes,
-                             resting)
+                             resting, feet)
         for detections, offset, traj in zip(found, offsets, trajs, strict=True):
             boxes = detections.boxes.copy()
             boxes[:, :3] += offset
@@ -188,8 +188,8 @@ class Predictor:
             return []
         enc, offsets = self._encode(trajs, floors)
         with torch.no_grad():
-            ml = self._layouts(self.network.decode_ml(enc), enc.root, enc.resting, offsets, trajs,
-                               threshold)
+            ml = self._layouts(self.network.decode_ml(enc), enc.root, enc.resting, enc.feet,
+                               offsets, trajs, threshold)
             if samples == 0:
                 return [Prediction(ml=layout, samples=()) for layout in ml]
             # Only proposals that can pass the threshold are drawn (the draws are a fifth of a
@@ -204,7 +204,8 @@ class Predictor:
                 # A window's hypotheses share its root (stride 0): one far-box test for them all.
                 root = enc.root[w:w + 1].expand(samples, -1, -1)
                 resting = enc.resting[w:w + 1].expand(samples, -1)
+                feet = enc.feet[w:w + 1].expand(samples, -1, -1, -1)
                 drawn = self._layouts(hypotheses.rows(slice(w, None, len(trajs))), root, resting,
-                                      [offset] * samples, [traj] * samples, threshold)
+                                      feet, [offset] * samples, [traj] * samples, threshold)
                 predictions.append(Prediction(ml=layout, samples=tuple(drawn)))
         return predictions

@@ -11,8 +11,10 @@ class's typical training sizes (with_class_sizes), and a box of a floor-standing
 preprocessing put it) is set down on it, keeping its height (set_on_floor). Last, with free_path,
 a box of a class nobody sits or lies on (p2r_ros.core.classes.SEAT_CLASSES are the others) is
 dropped when the root path at standing height passes over its footprint shrunk by
-free_path_margin (off_the_path): where the upright pelvis went, no cabinet or stove stands,
-whereas a seat has the pelvis over it by its nature. And with seat_evidence, before the class fit,
+free_path_margin, and a box of a class nobody rests on or puts their feet under (not
+RESTED_ON_CLASSES nor KNEE_SPACE_CLASSES) when a foot joint is inside it, the footprint shrunk
+the same (off_the_path): where the upright pelvis went or a foot stood, no cabinet or stove
+stands, whereas a seat has the pelvis over it by its nature. And with seat_evidence, before the class fit,
 a box labelled with a class that is sat or lain on (p2r_ros.core.classes.RESTED_ON_CLASSES) that
 no resting frame of the window (p2r_ros.model.posture) has the pelvis over, within
 seat_evidence_margin, cannot be of any seat class (unseated): its class probabilities are those
@@ -42,6 +44,7 @@ from p2r_ros.core.classes import (
     CLASS_INDEX,
     CLASSES,
     FLOOR_CLASSES,
+    KNEE_SPACE_CLASSES,
     NUM_CLASSES,
     RESTED_ON_CLASSES,
     SEAT_CLASSES,
@@ -49,6 +52,7 @@ from p2r_ros.core.classes import (
 from p2r_ros.core.geometry import (
     boxes_near_points,
     check_iou_threshold,
+    points_in_boxes,
     nms,
     path_crosses_footprints,
     wrap_angle,
@@ -62,6 +66,7 @@ MODES: tuple[str, ...] = ('publish', 'evaluate')
 _ON_FLOOR = np.array([name in FLOOR_CLASSES for name in CLASSES])
 _SEATS = np.array([name in SEAT_CLASSES for name in CLASSES])
 _RESTED_ON = np.array([name in RESTED_ON_CLASSES for name in CLASSES])
+_FOOTLESS = np.array([name not in RESTED_ON_CLASSES | KNEE_SPACE_CLASSES for name in CLASSES])
 
 
 @dataclass(frozen=True)
@@ -77,7 +82,7 @@ class DecodeConfig(PresetSection):
     size_templates: int  # typical sizes per class that training records (class_sizes)
     size_prior: float  # weight of the nearest of them in a box's log size, in [0, 1]
     floor_gap: float  # m, set_on_floor's reach; 0 leaves every box where the network put it
-    free_path: bool  # drop a non-seat box whose footprint the upright root path crosses (off_the_path)
+    free_path: bool  # drop a non-seat box the upright root path crosses or a foot is in (off_the_path)
     free_path_margin: float  # m the footprint shrinks by on every side for that test
     seat_evidence: bool  # a box needs a resting body over it to be of a seat class (unseated)
     seat_evidence_margin: float  # m the box grows by on every side for that test
@@ -288,7 +293,8 @@ def passing_objectness(objectness_logits: torch.Tensor, evidence_logits: torch.T
 def decode_boxes(out: BoxOutputs, root: torch.Tensor, config: DecodeConfig,
                  mode: str = 'publish', threshold: float | None = None,
                  sizes: np.ndarray | None = None,
-                 resting: torch.Tensor | None = None) -> list[Detections]:
+                 resting: torch.Tensor | None = None,
+                 feet: torch.Tensor | None = None) -> list[Detections]:
     """Per-sample Detections of one hypothesis (or the ML layout) of a batch.
 
     root: (B, T, 3) the root trajectory the network saw (Encoding.root). threshold overrides the
@@ -296,7 +302,10 @@ def decode_boxes(out: BoxOutputs, root: torch.Tensor, config: DecodeConfig,
     proposals that fail it may be NaN (decode_samples' skipped proposals). sizes: the training
     targets' class_sizes, towards which boxes move by config.size_prior (None: they do not).
     resting: (B, T) bool, the frames of root that sit or lie (Encoding.resting), for
-    config.seat_evidence (None: the posture is not known, and no box is unseated).
+    config.seat_evidence and the boxes sat on that the free path lets hold feet (None: the
+    posture is not known, no box is unseated and none was sat on). feet: (B, T, F, 3) the foot
+    joints of those frames, NaN where not seen (Encoding.feet), for config.free_path (None: where
+    the feet were is not known, and only the root path counts).
     """
     if sizes is not None and (np.ndim(sizes) != 3 or np.shape(sizes)[::2] != (NUM_CLASSES, 3)):
         raise ValueError(f'sizes must have shape ({NUM_CLASSES}, templates, 3), got {np.shape(sizes)}')
@@ -313,8 +322,12 @@ def decode_boxes(out: BoxOutputs, root: torch.Tensor, config: DecodeConfig,
     roots = _numpy(root)
     if resting is not None and tuple(resting.shape) != tuple(root.shape[:2]):
         raise ValueError(f'resting must have shape {tuple(root.shape[:2])}, got {tuple(resting.shape)}')
-    rests = (resting.detach().cpu().numpy().astype(bool) if resting is not None and config.seat_evidence
-             else None)
+    rests = None if resting is None else resting.detach().cpu().numpy().astype(bool)
+    if feet is not None and (feet.ndim != 4 or tuple(feet.shape[:2]) != tuple(root.shape[:2])
+                             or feet.shape[3] != 3):
+        raise ValueError(f'feet must have shape {tuple(root.shape[:2])} + (F, 3), got '
+                         f'{tuple(feet.shape)}')
+    steps = None if feet is None else _numpy(feet).reshape(b, -1, 3)
     with np.errstate(over='ignore'):
         size = np.exp(log_size)
     in_range = ((size >= config.min_size) & (size <= config.max_size)).all(-1)
@@ -335,7 +348,7 @@ def decode_boxes(out: BoxOutputs, root: torch.Tensor, config: DecodeConfig,
         keep = mine[nms(candidates[mine], p_obj[i, slots[mine]], config.nms_iou, oriented=False)]
         kept_slots, boxes = slots[keep], candidates[keep]
         probs, kept_labels = _softmax(class_logits[i, kept_slots]), labels[i, kept_slots]
-        if rests is not None:
+        if rests is not None and config.seat_evidence:
             kept_labels = unseated(boxes, kept_labels, probs, roots[i][rests[i]],
                                    config.seat_evidence_margin)
         if mode == 'publish':
@@ -362,12 +375,16 @@ def decode_boxes(out: BoxOutputs, root: torch.Tensor, config: DecodeConfig,
     for d, boxes in zip(result, np.split(fitted, splits), strict=True):
         d.boxes = boxes
     if config.free_path:
+        def path_test(i: int, boxes: np.ndarray, labels: np.ndarray) -> np.ndarray:
+            seated = roots[i][rests[i]] if rests is not None else roots[i][:0]
+            sat_on = (boxes_near_points(seated, boxes, config.seat_evidence_margin) if len(seated)
+                      else None)
+            return off_the_path(boxes, labels, roots[i], config.free_path_margin,
+                                None if steps is None else steps[i], sat_on)
+
         # Rows that share a root (a window's hypotheses) take one path test together.
-        if shared_root:
-            keep = np.split(off_the_path(fitted, labels_all, roots[0], config.free_path_margin), splits)
-        else:
-            keep = [off_the_path(d.boxes, d.labels, roots[i], config.free_path_margin)
-                    for i, d in enumerate(result)]
+        keep = (np.split(path_test(0, fitted, labels_all), splits) if shared_root
+                else [path_test(i, d.boxes, d.labels) for i, d in enumerate(result)])
         result = [d.rows(k) for d, k in zip(result, keep, strict=True)]
     if mode == 'publish':
         result = [d.rows(once_per_object(d.boxes, d.labels, d.scores, config.nms_iou)) for d in result]
@@ -418,27 +435,43 @@ def unseated(boxes: np.ndarray, labels: np.ndarray, probs: np.ndarray, resting_r
     return labels
 
 
-def off_the_path(boxes: np.ndarray, labels: np.ndarray, root: np.ndarray,
-                 margin: float) -> np.ndarray:
+def off_the_path(boxes: np.ndarray, labels: np.ndarray, root: np.ndarray, margin: float,
+                 feet: np.ndarray | None = None, sat_on: np.ndarray | None = None) -> np.ndarray:
     """(N,) mask of the boxes (N, 7) of labels (N,) that the root path (T, 3, floor at z = 0)
-    leaves possible: every seat-class box, and the others whose footprint, shrunk by `margin` on
-    every side, the path does not cross while the pelvis is at least UPRIGHT_PELVIS_HEIGHT up
-    (p2r_ros.core.skeleton; stooping to a cabinet or kneeling at an oven it drops below, closer to
-    the object than a standing person comes) or below RESTING_PELVIS_HEIGHT (p2r_ros.model.posture:
-    sitting or lying on the floor itself, where no cabinet stands either).
+    and the feet (P, 3, NaN where not seen; None: not known) leave possible: every seat-class
+    box, and the others whose footprint, shrunk by `margin` on every side, the path does not cross
+    while the pelvis is at least UPRIGHT_PELVIS_HEIGHT up (p2r_ros.core.skeleton; stooping to a
+    cabinet or kneeling at an oven it drops below, closer to the object than a standing person
+    comes) or below RESTING_PELVIS_HEIGHT (p2r_ros.model.posture: sitting or lying on the floor
+    itself, where no cabinet stands either), and, unless the class is rested on or has knee
+    space or the box is one sat on (sat_on (N,): a resting pelvis was over it; None: none is),
+    whose volume, the footprint shrunk the same, holds no foot.
 
     A standing or walking person's pelvis never passes over a cabinet, a desk or a stove: the
-    space it went through is free. Phantoms on real motion that uses no furniture (putting things
-    on the floor, a jog round the spot) are often of such a class and on the person's own path;
-    the generator's true boxes are not on it (the navigation walks round them). The margin
-    forgives a box drawn a little large or off, and a path whose samples (up to a second apart in
-    a long window) cut a corner. Seats are exempt: sitting or lying puts the pelvis over them, and
-    so do the moments of sitting down and standing up, over their edge.
+    space it went through is free. Nor do feet stand in a cabinet, a dishwasher or a toilet,
+    whatever the pelvis does: a crouch to put something on the floor, a sneak or a lie on the
+    floor puts the feet or the legs where the model sees a low cabinet (on the furniture-free
+    real motion of examples/real_motion most such phantoms hold a foot 5-25 cm deep), while the
+    generator's bodies keep out of its furniture. Phantoms on real motion that uses no furniture
+    are often of such a class and on the person's own path; the generator's true boxes are not on
+    it (the navigation walks round them). The margin forgives a box drawn a little large or off,
+    a toe under a plinth, and a path whose samples (up to a second apart in a long window) cut a
+    corner. Seats are exempt from the path: sitting or lying puts the pelvis over them, and so do
+    the moments of sitting down and standing up, over their edge; the feet of someone sitting go
+    under the front of what they sit on (a chair, a bed's edge, a toilet) or under a desk
+    (p2r_ros.core.classes.KNEE_SPACE_CLASSES).
     """
     keep = _SEATS[labels].copy()
+    core = boxes.copy()
+    core[:, 3:5] = np.maximum(core[:, 3:5] - 2.0 * margin, 0.0)
     if not keep.all():
-        core = boxes[~keep].copy()
-        core[:, 3:5] = np.maximum(core[:, 3:5] - 2.0 * margin, 0.0)
         occupied = (root[:, 2] >= UPRIGHT_PELVIS_HEIGHT) | (root[:, 2] < RESTING_PELVIS_HEIGHT)
-        keep[~keep] = ~path_crosses_footprints(root, core, walked=occupied)
+        keep[~keep] = ~path_crosses_footprints(root, core[~keep], walked=occupied)
+    stood = keep & _FOOTLESS[labels]
+    if sat_on is not None:
+        stood &= ~sat_on
+    if feet is not None and stood.any():
+        seen = feet[np.isfinite(feet).all(axis=1)]
+        if len(seen):
+            keep[stood] = ~points_in_boxes(seen, core[stood]).any(axis=0)
     return keep

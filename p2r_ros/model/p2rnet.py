@@ -27,7 +27,7 @@ from dataclasses import dataclass, fields
 import torch
 from torch import nn
 
-from p2r_ros.core.skeleton import NUM_JOINTS, ROOT
+from p2r_ros.core.skeleton import FOOT_JOINTS, NUM_JOINTS, ROOT
 from p2r_ros.model.config import P2RNetConfig
 from p2r_ros.model.encoder import GraphTemporalBlock, PoseEncoder
 from p2r_ros.model.evidence import InteractionEvidence
@@ -47,6 +47,7 @@ class Encoding:
     """
 
     root: torch.Tensor  # (B, T, 3) root (pelvis) trajectory, for decoding's far-box test
+    feet: torch.Tensor  # (B, T, 4, 3) the FOOT_JOINTS, NaN where not seen, for the free path
     resting: torch.Tensor  # (B, T) bool: frames that sit or lie on something long enough, for
                            # decoding's seat evidence (preprocess.resting_model_frames)
     seed_index: torch.Tensor  # (B, M) frame of each seed
@@ -136,8 +137,11 @@ class P2RNet(PoseEncoder, Voting, Proposals, InteractionEvidence, BoxDecoders):
         picks, groups, centres, proposal = self.propose(vote_xyz, vote_features, features)
         objectness_logits, class_logits = self.objectness_and_class(proposal)
         interaction_logits = self.frame_interaction(features)
+        feet = joints[:, :, FOOT_JOINTS]
+        if mask is not None:  # a foot filled in at its knee stood nowhere
+            feet = feet.masked_fill(~mask[:, :, FOOT_JOINTS, None], float('nan'))
         return Encoding(
-            root=root, resting=resting_frames(joints, mask) if resting is None else resting, seed_index=seeds,
+            root=root, feet=feet, resting=resting_frames(joints, mask) if resting is None else resting, seed_index=seeds,
             seed_skeleton=gather(joints, seeds),
             vote_xyz=vote_xyz, proposal_index=picks, proposal_xyz=centres,
             center_scores=self.center.mode_scores(proposal),

@@ -55,12 +55,12 @@ def detect(model: P2RNet, examples: list[dict], decode_config: DecodeConfig,
                       desc='evaluate', leave=False):
         enc = model.encode(batch['joints'], batch['mask'], batch['resting'])
         ml.extend(decode_boxes(model.decode_ml(enc), enc.root, decode_config, 'evaluate', sizes=sizes,
-                               resting=enc.resting))
+                               resting=enc.resting, feet=enc.feet))
         if hypotheses:
             for h, out in enumerate(model.decode_samples(enc, hypotheses, generator)):
                 for mode, found in (('evaluate', sampled_eval[h]), ('publish', sampled_pub[h])):
                     found.extend(decode_boxes(out, enc.root, decode_config, mode, sizes=sizes,
-                                              resting=enc.resting))
+                                              resting=enc.resting, feet=enc.feet))
     return ml, sampled_eval, sampled_pub
 
 

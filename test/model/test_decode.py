@@ -138,6 +138,48 @@ def test_free_path_drops_boxes_of_non_seat_classes_on_the_root_path():
         dataclasses.replace(config, free_path_margin=-0.1)
 
 
+def _feet_at(root: torch.Tensor, frames: slice, point: tuple[float, float, float]) -> torch.Tensor:
+    """(1, T, 4, 3) feet: each frame's four foot joints under its root, those in `frames` at point."""
+    feet = root[:, :, None].repeat(1, 1, 4, 1) * torch.tensor([1.0, 1.0, 0.0]) + torch.tensor(
+        [0.0, 0.0, 0.05])
+    feet[:, frames] = torch.tensor(point)
+    return feet
+
+
+def test_free_path_drops_boxes_a_foot_stood_in_unless_sat_on_or_at():
+    config = DecodeConfig.from_preset('small')
+    aside = (2.0, 0.65, 0.4)  # 0.6 m wide: y 0.35-0.95, clear of the path on y = 0 by 0.25 m
+    for label in ('cabinet', 'stove', 'dishwasher', 'toilet', 'fridge'):
+        out, root = _one_proposal(label, centre=aside)
+        assert decode_boxes(out, root, config, feet=_feet_at(root, slice(0), (0, 0, 0)))[0].label_names \
+            == [label]  # the feet walked with the pelvis, beside the box
+        stepped = _feet_at(root, slice(20, 23), (2.1, 0.5, 0.05))  # 0.15 m into its front
+        assert len(decode_boxes(out, root, config, feet=stepped)[0]) == 0
+        assert decode_boxes(out, root, dataclasses.replace(config, free_path=False),
+                            feet=stepped)[0].label_names == [label]
+        toe = _feet_at(root, slice(20, 23), (2.1, 0.42, 0.05))  # 0.07 m in: within the margin
+        assert decode_boxes(out, root, config, feet=toe)[0].label_names == [label]
+        unseen = stepped.clone()
+        unseen[:, 20:23] = float('nan')  # the feet were not seen there
+        assert decode_boxes(out, root, config, feet=unseen)[0].label_names == [label]
+    for label in ('chair', 'sofa', 'bed', 'bench', 'desk'):  # feet go under a seat's edge, a desk
+        out, root = _one_proposal(label, centre=aside)
+        stepped = _feet_at(root, slice(20, 23), (2.1, 0.5, 0.05))
+        assert decode_boxes(out, root, config, feet=stepped)[0].label_names == [label]
+    out, root = _one_proposal('toilet', centre=aside)  # sat on: the feet go under its front
+    stepped = _feet_at(root, slice(20, 23), (2.1, 0.5, 0.05))
+    root[0, 24] = torch.tensor([2.0, 0.7, 0.45])
+    sat = torch.zeros(root.shape[:2], dtype=torch.bool)
+    assert len(decode_boxes(out, root, config, feet=stepped, resting=sat)[0]) == 0
+    sat[0, 24] = True
+    assert decode_boxes(out, root, config, feet=stepped, resting=sat)[0].label_names == ['toilet']
+    out, root = _one_proposal('microwave', centre=(2.0, 0.65, 1.1))  # on a counter: above the feet
+    assert decode_boxes(out, root, dataclasses.replace(config, floor_gap=0.0),
+                        feet=_feet_at(root, slice(20, 23), (2.1, 0.5, 0.05)))[0].label_names == ['microwave']
+    with pytest.raises(ValueError, match='feet must have shape'):
+        decode_boxes(out, root, config, feet=_feet_at(root, slice(0), (0, 0, 0))[:, :10])
+
+
 def test_seat_evidence_unseats_chairs_nobody_sat_on():
     config = DecodeConfig.from_preset('small')
     assert config.seat_evidence and config.seat_evidence_margin == 0.3

@@ -9,7 +9,7 @@ import torch
 from hand_made import synthetic_batch
 
 from p2r_ros.core.classes import NUM_CLASSES
-from p2r_ros.core.skeleton import JOINT_INDEX
+from p2r_ros.core.skeleton import FOOT_JOINTS, JOINT_INDEX
 from p2r_ros.model import LossConfig, P2RNet, P2RNetConfig, compute_loss, fold_batch_norms
 
 
@@ -137,6 +137,20 @@ def test_masked_joints_lose_their_features(small):
         c = small.decode_ml(small.encode(moved))
     assert torch.allclose(a.center, b.center) and torch.allclose(a.class_logits, b.class_logits)
     assert not torch.allclose(a.class_logits, c.class_logits)
+
+
+def test_the_encoding_keeps_the_feet_that_were_seen(small):
+    joints = synthetic_batch(small.config.num_frames, count=1)[0]
+    mask = torch.ones(joints.shape[:3], dtype=torch.bool)
+    mask[:, 5:9, JOINT_INDEX['right_foot']] = False  # a foot filled in at its ankle there
+    with torch.no_grad():
+        enc = small.encode(joints, mask)
+    assert enc.feet.shape == (1, small.config.num_frames, len(FOOT_JOINTS), 3)
+    right_foot = FOOT_JOINTS.index(JOINT_INDEX['right_foot'])
+    assert torch.isnan(enc.feet[0, 5:9, right_foot]).all()
+    seen = torch.ones(enc.feet.shape[:3], dtype=torch.bool)
+    seen[0, 5:9, right_foot] = False
+    torch.testing.assert_close(enc.feet[seen], joints[:, :, FOOT_JOINTS][seen].float())
 
 
 def test_ml_decode_is_deterministic(small):

@@ -3,9 +3,9 @@
 examples/real_motion holds 34 clips of real motion capture (HDM05, CMU) in which nobody touches
 furniture, 7.2 minutes in all; every box the model publishes on them (objectness above the
 publish threshold) is a phantom. The target is at most 0.2 phantom boxes per minute; the shipped
-weights publish 2.10 over all clips and 0.17 on the five long files, the only ones as long as
-the node's shortest window (without the decoder's seat evidence: 3.50 and 0.69), so the test
-holds the measured levels as guards against regressions until the target is met everywhere (docs/MODEL.md,
+weights publish none on the five long files, the only ones as long as the node's shortest
+window, and 0.84 over all clips (without the free path's test of the feet: 0.17 and 2.10), so the test holds the long files to the target and all clips to their
+measured level, a guard against regressions until the target is met everywhere (docs/MODEL.md,
 "On real people"). The Pose2Room demo trajectory (the paper's simulator) sits twice. The scene
 map of the long files, fed every window the node would run, shows nothing (docs/SCENE_MAP.md).
 """
@@ -26,8 +26,7 @@ from p2r_ros.training.stops import read_stops
 
 CLIPS = sorted((Path(__file__).parents[2] / 'examples' / 'real_motion').glob('*.npz'))
 TARGET_PHANTOMS_PER_MINUTE = 0.2
-PHANTOM_GUARD_PER_MINUTE = 2.4  # the shipped weights: 2.10
-LONG_PHANTOM_GUARD_PER_MINUTE = 0.4  # the shipped weights: 0.17 (1 box; 2 would be 0.34)
+PHANTOM_GUARD_PER_MINUTE = 1.0  # the shipped weights: 0.84 (6 boxes; 7 would be 0.97)
 
 
 @pytest.fixture(scope='module')
@@ -49,7 +48,7 @@ def test_the_bundled_clips_are_all_there(shipped_phantoms):
 def test_the_shipped_model_holds_its_phantom_rate(shipped_phantoms):
     assert shipped_phantoms.per_minute() <= PHANTOM_GUARD_PER_MINUTE, shipped_phantoms.classes
     # Short takes (1-8 s) are below the node's minimum window, where it never publishes.
-    assert shipped_phantoms.per_minute(LONG) <= LONG_PHANTOM_GUARD_PER_MINUTE
+    assert shipped_phantoms.per_minute(LONG) <= TARGET_PHANTOMS_PER_MINUTE
 
 
 def test_the_seat_rule_does_report_phantoms_on_the_floor():
