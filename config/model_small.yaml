@@ -61,6 +61,7 @@ decode:
   free_path_margin: 0.1     # m: ...the footprint shrunk by this on every side
   seat_evidence: true       # a chair, bench, sofa or bed needs a resting body over it
   seat_evidence_margin: 0.3 # m: ...within the box grown by this on every side
+  seat_completion: true     # a seat box under a resting body in an interaction that has none
   interaction_gate: true    # a box's score is objectness x the evidence of an interaction
   objectness_scale: 1.0     # calibration: objectness = sigmoid(scale * logit(p) + shift),
   objectness_shift: 0.0     # fitted on validation by `p2r calibrate` (1, 0: the network's own)

@@ -138,6 +138,13 @@ def distance_to_boxes(points: np.ndarray, boxes: np.ndarray) -> np.ndarray:
     return np.linalg.norm(outside, axis=-1)
 
 
+def footprint_distances(point: np.ndarray, boxes: np.ndarray) -> np.ndarray:
+    """(N,) horizontal distance from an xy point to each box's (N, 7) footprint, 0 inside it."""
+    flat = check_boxes(boxes).copy()
+    flat[:, 2] = 0.0
+    return distance_to_boxes(np.array([[point[0], point[1], 0.0]]), flat)[0]
+
+
 def path_crosses_footprints(path: np.ndarray, boxes: np.ndarray,
                             walked: np.ndarray | None = None) -> np.ndarray:
     """(N,) mask: the polyline through the points of path (T, 3) passes over box n's footprint

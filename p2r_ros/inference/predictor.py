@@ -29,6 +29,8 @@ from p2r_ros.model import (
     passing_objectness,
     sizes_from_json,
 )
+from p2r_ros.model.decode import set_on_floor, with_class_sizes
+from p2r_ros.model.seats import KIND_SHARE, completed_seats
 
 WEIGHTS_DIR = Path(__file__).resolve().parents[1] / 'weights'
 DEFAULT_WEIGHTS = WEIGHTS_DIR / 'p2r_small'
@@ -116,9 +118,11 @@ class Predictor:
         """Frames the model resamples every window to."""
         return self.model.config.num_frames
 
-    def _encode(self, trajs: Sequence[Trajectory],
-                floors: Sequence[float | None]) -> tuple[Encoding, list[np.ndarray]]:
-        """One encoder pass over the windows stacked as a batch, and each window's offset."""
+    def _encode(self, trajs: Sequence[Trajectory], floors: Sequence[float | None],
+                ) -> tuple[Encoding, list[np.ndarray], list[np.ndarray]]:
+        """One encoder pass over the windows stacked as a batch, each window's offset and its
+        joints as the network saw them (model frame).
+        """
         inputs = []
         for traj, floor in zip(trajs, floors, strict=True):
             if not isinstance(traj, Trajectory):
@@ -128,7 +132,7 @@ class Predictor:
             # Timed on the source's frames, for the seat evidence only (the posture of every
             # stored pose: 2.4 ms for a 2-minute window at 30 Hz, docs/BENCHMARKS.md).
             resting = (resting_model_frames(traj.joints, traj.mask, traj.times_s, self.num_frames,
-                                            offset[2]) if self.decode_config.seat_evidence else None)
+                                            offset[2]) if self._uses_posture else None)
             inputs.append((joints, mask, resting, offset))
         joints, masks, resting, offsets = zip(*inputs, strict=True)
         with torch.no_grad():
@@ -136,22 +140,48 @@ class Predictor:
                 torch.from_numpy(np.stack(joints)).to(self.device),
                 torch.from_numpy(np.stack(masks)).to(self.device),
                 None if resting[0] is None else torch.from_numpy(np.stack(resting)).to(self.device))
-        return enc, list(offsets)
+        return enc, list(offsets), list(joints)
 
-    def _layouts(self, out: BoxOutputs, root: torch.Tensor, resting: torch.Tensor,
-                 feet: torch.Tensor, offsets: Sequence[np.ndarray], trajs: Sequence[Trajectory],
-                 threshold: float | None) -> list[Layout]:
-        """The layout of each batch row of `out`, row i in the model frame of offsets[i] and
-        stamped by trajs[i].
+    @property
+    def _uses_posture(self) -> bool:
+        return self.decode_config.seat_evidence or self.decode_config.seat_completion
+
+    def _layouts(self, out: BoxOutputs, enc: Encoding, rows: Sequence[int],
+                 offsets: Sequence[np.ndarray], joints: Sequence[np.ndarray],
+                 trajs: Sequence[Trajectory], threshold: float | None) -> list[Layout]:
+        """The layout of each batch row of `out`, row i decoded against window rows[i] of `enc`,
+        in the model frame of offsets[i] with its joints[i], and stamped by trajs[i].
         """
+        index = torch.as_tensor(list(rows), dtype=torch.long, device=enc.root.device)
+
+        def per_row(t: torch.Tensor) -> torch.Tensor:
+            # A window's hypotheses share its tensors (stride 0): one far-box and path test for all.
+            if len(set(rows)) == 1:
+                return t[index[:1]].expand(len(rows), *t.shape[1:])
+            return t[index]
+
+        config = self.decode_config
+        found = decode_boxes(out, per_row(enc.root), config, 'publish', threshold, self.class_sizes,
+                             per_row(enc.resting), per_row(enc.feet))
+        limit = config.publish_threshold if threshold is None else threshold
+        interaction = torch.sigmoid(enc.interaction_logits).cpu().numpy()
+        resting = enc.resting.cpu().numpy().astype(bool)
         layouts = []
-        found = decode_boxes(out, root, self.decode_config, 'publish', threshold, self.class_sizes,
-                             resting, feet)
-        for detections, offset, traj in zip(found, offsets, trajs, strict=True):
-            boxes = detections.boxes.copy()
-            boxes[:, :3] += offset
-            layouts.append(Layout.from_arrays(boxes, detections.labels, detections.scores,
-                                              traj.frame_id, int(traj.timestamps_ns[-1])))
+        for i, detections in enumerate(found):
+            boxes, labels, scores = detections.boxes, detections.labels, detections.scores
+            if config.seat_completion:
+                w = rows[i]
+                frame_s = trajs[i].duration_s / (len(joints[i]) - 1)
+                seats, kinds, objectness = completed_seats(joints[i], resting[w], interaction[w],
+                                                           frame_s, boxes, labels, limit)
+                seats = set_on_floor(with_class_sizes(seats, kinds, self.class_sizes, config.size_prior),
+                                     kinds, config.floor_gap)  # sized as the network's seats
+                boxes, labels = np.vstack([boxes, seats]), np.r_[labels, kinds]
+                scores = np.r_[scores, objectness * KIND_SHARE]
+            boxes = boxes.copy()
+            boxes[:, :3] += offsets[i]
+            layouts.append(Layout.from_arrays(boxes, labels, scores, trajs[i].frame_id,
+                                              int(trajs[i].timestamps_ns[-1])))
         return layouts
 
     def predict(self, traj: Trajectory, floor: float | None = None,
@@ -186,10 +216,10 @@ class Predictor:
             raise ValueError(f'floors: expected one per window ({len(trajs)}), got {len(floors)}')
         if not trajs:
             return []
-        enc, offsets = self._encode(trajs, floors)
+        enc, offsets, joints = self._encode(trajs, floors)
         with torch.no_grad():
-            ml = self._layouts(self.network.decode_ml(enc), enc.root, enc.resting, enc.feet,
-                               offsets, trajs, threshold)
+            ml = self._layouts(self.network.decode_ml(enc), enc, range(len(trajs)), offsets, joints,
+                               trajs, threshold)
             if samples == 0:
                 return [Prediction(ml=layout, samples=()) for layout in ml]
             # Only proposals that can pass the threshold are drawn (the draws are a fifth of a
@@ -201,11 +231,8 @@ class Predictor:
                                                                        wanted))
             predictions = []
             for w, (layout, offset, traj) in enumerate(zip(ml, offsets, trajs, strict=True)):
-                # A window's hypotheses share its root (stride 0): one far-box test for them all.
-                root = enc.root[w:w + 1].expand(samples, -1, -1)
-                resting = enc.resting[w:w + 1].expand(samples, -1)
-                feet = enc.feet[w:w + 1].expand(samples, -1, -1, -1)
-                drawn = self._layouts(hypotheses.rows(slice(w, None, len(trajs))), root, resting,
-                                      feet, [offset] * samples, [traj] * samples, threshold)
+                drawn = self._layouts(hypotheses.rows(slice(w, None, len(trajs))), enc, [w] * samples,
+                                      [offset] * samples, [joints[w]] * samples, [traj] * samples,
+                                      threshold)
                 predictions.append(Prediction(ml=layout, samples=tuple(drawn)))
         return predictions

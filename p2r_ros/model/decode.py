@@ -52,9 +52,9 @@ from p2r_ros.core.classes import (
 from p2r_ros.core.geometry import (
     boxes_near_points,
     check_iou_threshold,
-    points_in_boxes,
     nms,
     path_crosses_footprints,
+    points_in_boxes,
     wrap_angle,
 )
 from p2r_ros.core.skeleton import UPRIGHT_PELVIS_HEIGHT
@@ -86,6 +86,7 @@ class DecodeConfig(PresetSection):
     free_path_margin: float  # m the footprint shrinks by on every side for that test
     seat_evidence: bool  # a box needs a resting body over it to be of a seat class (unseated)
     seat_evidence_margin: float  # m the box grows by on every side for that test
+    seat_completion: bool  # published layouts get a seat under a resting body with none (seats.py)
     interaction_gate: bool  # objectness times the proposal's interaction evidence (evidence.py)
     objectness_scale: float  # calibration of the (gated) objectness: sigmoid(scale * logit + shift)
     objectness_shift: float

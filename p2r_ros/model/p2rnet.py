@@ -141,7 +141,8 @@ class P2RNet(PoseEncoder, Voting, Proposals, InteractionEvidence, BoxDecoders):
         if mask is not None:  # a foot filled in at its knee stood nowhere
             feet = feet.masked_fill(~mask[:, :, FOOT_JOINTS, None], float('nan'))
         return Encoding(
-            root=root, feet=feet, resting=resting_frames(joints, mask) if resting is None else resting, seed_index=seeds,
+            root=root, feet=feet, seed_index=seeds,
+            resting=resting_frames(joints, mask) if resting is None else resting,
             seed_skeleton=gather(joints, seeds),
             vote_xyz=vote_xyz, proposal_index=picks, proposal_xyz=centres,
             center_scores=self.center.mode_scores(proposal),

@@ -14,8 +14,10 @@ seconds. The duration is measured on the source's own frames and stamps, before 
 resampled: a model frame of a long window is up to a second long, too coarse to tell 0.9 s from 1.
 
 Decoding uses the frames that rest (DecodeConfig.seat_evidence): a box of a class that is sat or
-lain on needs a resting body over it. Joints marked missing make a frame not rest, whatever their
-filled-in positions say (a knee filled in at its hip would look like a flat thigh).
+lain on needs a resting body over it; and a resting body in an interaction gets a seat where the
+network gave none (DecodeConfig.seat_completion, p2r_ros.model.seats). Joints marked missing make
+a frame not rest, whatever their filled-in positions say (a knee filled in at its hip would look
+like a flat thigh).
 """
 
 import math

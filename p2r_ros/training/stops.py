@@ -14,13 +14,12 @@ import numpy as np
 import torch
 
 from p2r_ros.core.classes import SEAT_CLASSES
-from p2r_ros.core.geometry import distance_to_boxes
+from p2r_ros.core.geometry import footprint_distances
 from p2r_ros.core.layout import Box, Layout
 from p2r_ros.core.skeleton import ROOT
 from p2r_ros.core.trajectory import Trajectory
 from p2r_ros.model.posture import sitting_frames
-
-UNDER_PELVIS = 0.1  # m: a box's footprint this near the mean pelvis is under it
+from p2r_ros.model.seats import UNDER_PELVIS
 
 
 def stops(pelvis: np.ndarray, fps: float, speed: float, min_stop: float) -> list[tuple[int, int]]:
@@ -35,13 +34,6 @@ def stops(pelvis: np.ndarray, fps: float, speed: float, min_stop: float) -> list
 def seated(joints: np.ndarray) -> np.ndarray:
     """(T,) bool: frames of joints (T, 22, 3) that sit (see the module docstring)."""
     return sitting_frames(torch.from_numpy(np.asarray(joints, dtype=np.float64))).numpy()
-
-
-def footprint_distances(point: np.ndarray, boxes: np.ndarray) -> np.ndarray:
-    """(N,) horizontal distance from an xy point to each box's (N, 7) footprint, 0 inside it."""
-    flat = boxes.astype(np.float64).copy()
-    flat[:, 2] = 0.0
-    return distance_to_boxes(np.array([[point[0], point[1], 0.0]]), flat)[0]
 
 
 def seat_under(point: np.ndarray, layout: Layout) -> Box | None:

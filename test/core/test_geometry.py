@@ -13,6 +13,7 @@ from p2r_ros.core.geometry import (
     boxes_near_points,
     check_iou_threshold,
     distance_to_boxes,
+    footprint_distances,
     nms,
     pair_iou,
     path_crosses_footprints,
@@ -320,3 +321,11 @@ def test_hull_extents_in_closed_form_equal_the_corners_min_and_max():
     low, high = _extents(boxes)
     np.testing.assert_allclose(low, corners.min(axis=1).T, rtol=0, atol=1e-12)
     np.testing.assert_allclose(high, corners.max(axis=1).T, rtol=0, atol=1e-12)
+
+
+def test_footprint_distances_ignore_height_and_follow_the_yaw():
+    boxes = np.array([[0.0, 0.0, 2.0, 2.0, 1.0, 0.5, 0.0],  # 2 m along x, high up
+                      [0.0, 0.0, 0.3, 2.0, 1.0, 0.5, np.pi / 2]])  # the same turned to lie along y
+    np.testing.assert_allclose(footprint_distances(np.array([2.0, 0.0, 0.9]), boxes), [1.0, 1.5])
+    np.testing.assert_allclose(footprint_distances(np.array([0.0, 1.5]), boxes), [1.0, 0.5])
+    np.testing.assert_allclose(footprint_distances(np.array([0.9, 0.0]), boxes), [0.0, 0.4])

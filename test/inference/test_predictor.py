@@ -162,13 +162,15 @@ def test_a_checkpoint_older_than_the_interaction_head_loads_without_it_or_its_ga
     model = {k: v for k, v in predictor.meta['model'].items() if k != 'interaction_head'}
     weights = {k: v for k, v in predictor.model.state_dict().items()
                if not k.startswith('interaction.')}
+    # Seats completed from posture follow the head too (seats.completed_seats): left out here.
     decode = {k: v for k, v in asdict(predictor.decode_config).items() if k != 'interaction_gate'}
+    decode['seat_completion'] = False
     save_checkpoint(tmp_path / 'old', weights, {'model': model, 'decode': decode, 'preset': 'small'})
     old = Predictor.load(tmp_path / 'old')
     assert not old.model.config.interaction_head and old.model.interaction is None
     assert not old.decode_config.interaction_gate
     # The same network without its gate: the same layout.
-    ungated = {**asdict(predictor.decode_config), 'interaction_gate': False}
+    ungated = {**asdict(predictor.decode_config), 'interaction_gate': False, 'seat_completion': False}
     save_checkpoint(tmp_path / 'ungated', predictor.model.state_dict(),
                     {'model': predictor.meta['model'], 'decode': ungated})
     assert old.predict(demo, threshold=0.0) == Predictor.load(tmp_path / 'ungated').predict(

@@ -4,10 +4,11 @@ examples/real_motion holds 34 clips of real motion capture (HDM05, CMU) in which
 furniture, 7.2 minutes in all; every box the model publishes on them (objectness above the
 publish threshold) is a phantom. The target is at most 0.2 phantom boxes per minute; the shipped
 weights publish none on the five long files, the only ones as long as the node's shortest
-window, and 0.84 over all clips (without the free path's test of the feet: 0.17 and 2.10), so the test holds the long files to the target and all clips to their
-measured level, a guard against regressions until the target is met everywhere (docs/MODEL.md,
-"On real people"). The Pose2Room demo trajectory (the paper's simulator) sits twice. The scene
-map of the long files, fed every window the node would run, shows nothing (docs/SCENE_MAP.md).
+window, and 0.84 over all clips (without the free path's test of the feet: 0.17 and 2.10), so
+the test holds the long files to the target and all clips to their measured level, a guard
+against regressions until the target is met everywhere (docs/MODEL.md, "On real people"). The
+Pose2Room demo trajectory (the paper's simulator) sits twice. The scene map of the long files,
+fed every window the node would run, shows nothing (docs/SCENE_MAP.md).
 """
 
 from dataclasses import replace

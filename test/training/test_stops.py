@@ -5,7 +5,7 @@ from p2r_ros.core.classes import CLASS_INDEX
 from p2r_ros.core.layout import Layout
 from p2r_ros.core.trajectory import Trajectory
 from p2r_ros.inference.inputs import load_trajectory
-from p2r_ros.training.stops import footprint_distances, read_stops, stops
+from p2r_ros.training.stops import read_stops, stops
 
 FPS = 5.0
 
@@ -24,14 +24,6 @@ def test_stops_are_the_slow_stretches_that_last_long_enough():
     assert stops(pelvis, FPS, speed=0.15, min_stop=1.0) == [(10, 20), (33, 38)]
     assert stops(pelvis, FPS, speed=0.15, min_stop=0.5) == [(10, 20), (25, 28), (33, 38)]
     assert stops(pelvis, FPS, speed=0.01, min_stop=0.5) == [(10, 20), (33, 38)]
-
-
-def test_footprint_distances_ignore_height_and_follow_the_yaw():
-    boxes = np.array([[0.0, 0.0, 2.0, 2.0, 1.0, 0.5, 0.0],  # 2 m along x, high up
-                      [0.0, 0.0, 0.3, 2.0, 1.0, 0.5, np.pi / 2]])  # the same turned to lie along y
-    np.testing.assert_allclose(footprint_distances(np.array([2.0, 0.0, 0.9]), boxes), [1.0, 1.5])
-    np.testing.assert_allclose(footprint_distances(np.array([0.0, 1.5]), boxes), [1.0, 0.5])
-    np.testing.assert_allclose(footprint_distances(np.array([0.9, 0.0]), boxes), [0.0, 0.4])
 
 
 def test_read_stops_names_the_box_under_each_stop():

@@ -1,0 +1,121 @@
+"""A seat under a body that sat or lay: boxes from posture, where the network gave none.
+
+Nobody sits in the air. Where the window's body rests on something (p2r_ros.model.posture: thighs
+flat, trunk upright or flat, the pelvis off the floor, for a second at least) during what the
+interaction head calls an interaction, and no seat-class box the network gave is under the
+resting pelvis, a seat box is put there: a chair under a sitting pelvis facing where the hips
+face, a sofa along a lying body. The network trained on generated data misses seats the generator
+never lists as used (the chair under a typist) and, on real people, seats it has not learned to
+see; the posture finds those, while the interaction head keeps out the rests that are no use of
+anything (a squat held to look under a bed).
+
+The seat rule (p2r_ros.training.seat_rule, the baseline of every table) draws its boxes with the
+same geometry, from its own cruder test of a low pelvis.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from p2r_ros.core.classes import CLASS_INDEX, SEAT_CLASSES
+from p2r_ros.core.geometry import footprint_distances, wrap_angle
+from p2r_ros.core.skeleton import JOINT_INDEX, ROOT
+
+_NECK, _LEFT_HIP, _RIGHT_HIP = JOINT_INDEX['neck'], JOINT_INDEX['left_hip'], JOINT_INDEX['right_hip']
+CHAIR_SIZE = (0.55, 0.55, 0.9)  # m, length (facing), width, height: a dining chair with its back
+SOFA_WIDTH = 0.9  # m
+SOFA_HEIGHT = 0.8  # m
+SOFA_MIN_LENGTH = 1.6  # m: a sofa is at least this long, whatever the body's extent
+SOFA_MARGIN = 0.2  # m added to the body's extent along its axis
+LYING_ANGLE_DEG = 60.0  # a torso further than this from vertical lies
+UNDER_PELVIS = 0.1  # m: a box whose footprint comes this near the mean resting pelvis is under it
+# s a rest lasts at the least to be given a seat: in the generated data a crouch to a cabinet's
+# bottom shelf rests the body like sitting for 1-4 s, sitting lasts 6 s and more.
+MIN_REST_S = 4.0
+# A completed seat's score is its objectness times this: the posture says that a seat is there,
+# not which kind (chair, stool, bench, sofa) nor quite where its edges are.
+KIND_SHARE = 0.5
+_SEAT_IDS = np.array([CLASS_INDEX[name] for name in sorted(SEAT_CLASSES)])
+
+
+@dataclass
+class Stay:
+    """One rest: where the pelvis was, how the body was turned, and for how long."""
+
+    lying: bool
+    pelvis_xy: np.ndarray  # (2,) mean pelvis position
+    direction: np.ndarray  # (2,) summed unit vectors: where the hips face (sitting) or the body axis (lying)
+    extent: tuple[float, float]  # lying: nearest and farthest joint along the axis, from the pelvis
+    seconds: float
+
+
+def lying_frames(joints: np.ndarray, angle_deg: float = LYING_ANGLE_DEG) -> np.ndarray:
+    """(T,) bool: the frames of joints (T, 22, 3) whose torso (pelvis to neck) is further than
+    angle_deg from vertical.
+    """
+    torso = joints[:, _NECK] - joints[:, ROOT]
+    return np.abs(torso[:, 2]) < np.cos(np.radians(angle_deg)) * np.linalg.norm(torso, axis=1)
+
+
+def stay_of(joints: np.ndarray, lying: np.ndarray, seconds: float) -> Stay:
+    """The Stay of the frames joints (T, 22, 3) of one rest; lying (T,) marks the frames that lie,
+    and the rest lies when most of them do.
+    """
+    pelvis = joints[:, ROOT, :2].mean(axis=0)
+    if lying.mean() > 0.5:
+        axis = joints[lying][:, _NECK, :2] - joints[lying][:, ROOT, :2]
+        axis /= np.maximum(np.linalg.norm(axis, axis=1, keepdims=True), 1e-9)
+        direction = axis.sum(axis=0)
+        unit = direction / max(float(np.linalg.norm(direction)), 1e-9)
+        along = (joints[:, :, :2] - pelvis) @ unit
+        return Stay(True, pelvis, direction, (float(along.min()), float(along.max())), seconds)
+    left = joints[:, _LEFT_HIP, :2] - joints[:, _RIGHT_HIP, :2]
+    facing = np.stack([left[:, 1], -left[:, 0]], axis=1)  # REP 103: forward is left turned by -90 deg
+    facing /= np.maximum(np.linalg.norm(facing, axis=1, keepdims=True), 1e-9)
+    return Stay(False, pelvis, facing.sum(axis=0), (0.0, 0.0), seconds)
+
+
+def chair_box(stay: Stay, floor: float, size: tuple[float, float, float] = CHAIR_SIZE) -> np.ndarray:
+    """(7,) a chair standing on the floor under the stay's pelvis, facing where the hips faced."""
+    length, width, height = size
+    yaw = float(np.arctan2(stay.direction[1], stay.direction[0]))
+    return np.array([*stay.pelvis_xy, floor + height / 2.0, length, width, height, yaw])
+
+
+def sofa_box(stay: Stay, floor: float, width: float = SOFA_WIDTH, height: float = SOFA_HEIGHT,
+             min_length: float = SOFA_MIN_LENGTH, margin: float = SOFA_MARGIN) -> np.ndarray:
+    """(7,) a sofa on the floor along a lying stay's body, covering it end to end."""
+    yaw = float(np.arctan2(stay.direction[1], stay.direction[0]))
+    near, far = stay.extent
+    length = max(far - near + margin, min_length)
+    centre = stay.pelvis_xy + (near + far) / 2.0 * np.array([np.cos(yaw), np.sin(yaw)])
+    return np.array([*centre, floor + height / 2.0, length, width, height, wrap_angle(yaw)])
+
+
+def completed_seats(joints: np.ndarray, resting: np.ndarray, interaction: np.ndarray,
+                    frame_s: float, boxes: np.ndarray, labels: np.ndarray,
+                    threshold: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The seats to add to a window's published boxes (N, 7) of labels (N,): (K, 7) boxes, (K,)
+    labels and (K,) objectness, one per run of resting frames (T,) of joints (T, 22, 3), floor at
+    z = 0, frames frame_s apart, that lasts MIN_REST_S, whose mean interaction probability (T,)
+    passes threshold and under whose mean pelvis no seat-class box of `boxes` (nor one added
+    before) stands. A seat's objectness is that mean.
+    """
+    rows, kinds, objectness = [], [], []
+    seats = boxes[np.isin(labels, _SEAT_IDS)]
+    edges = np.flatnonzero(np.diff(np.r_[0, np.asarray(resting, dtype=np.int8), 0]))
+    for first, end in zip(edges[::2], edges[1::2], strict=True):
+        p = float(np.mean(interaction[first:end]))
+        if not p > threshold or (end - first) * frame_s < MIN_REST_S - 1e-9:
+            continue
+        run = joints[first:end]
+        stay = stay_of(run, lying_frames(run), 0.0)
+        if len(seats) and (footprint_distances(stay.pelvis_xy, seats) <= UNDER_PELVIS).any():
+            continue
+        row = sofa_box(stay, 0.0) if stay.lying else chair_box(stay, 0.0)
+        rows.append(row)
+        kinds.append(CLASS_INDEX['sofa' if stay.lying else 'chair'])
+        objectness.append(p)
+        seats = np.vstack([seats, row[None]])
+    return (np.array(rows).reshape(-1, 7), np.array(kinds, dtype=np.int64),
+            np.array(objectness, dtype=np.float64))
