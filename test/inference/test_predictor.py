@@ -7,10 +7,12 @@ import pytest
 import torch
 
 from p2r_ros.core.classes import CLASS_INDEX, NUM_CLASSES
+from p2r_ros.core.skeleton import JOINT_INDEX
 from p2r_ros.core.trajectory import Trajectory
 from p2r_ros.inference.checkpoint import checkpoint_paths, load_checkpoint, save_checkpoint, upgrade_meta
 from p2r_ros.inference.predictor import DEFAULT_WEIGHTS, Predictor
 from p2r_ros.model import DecodeConfig
+from p2r_ros.model.seats import CHAIR_SIZE
 
 
 @pytest.fixture(scope='module')
@@ -241,3 +243,42 @@ def test_shipped_weights_load_and_find_furniture_along_the_demo(demo):
     nearest = np.linalg.norm(boxes[:, None, :2] - pelvis[None, :, :2], axis=-1).min(axis=1)
     assert (nearest < 2.0).all()
     assert len(prediction.samples) == 3
+
+
+def _seated_window(seconds: float = 12.0, fps: float = 10.0) -> Trajectory:
+    """A body sitting still at (1, 2) facing +x: thighs flat at 0.5 m, trunk upright, shins down."""
+    pelvis = np.array([1.0, 2.0, 0.5])
+    body = np.repeat(pelvis[None], 22, axis=0)
+    for side, y in (('left', 0.1), ('right', -0.1)):
+        body[JOINT_INDEX[f'{side}_hip']] = pelvis + [0.0, y, 0.0]
+        body[JOINT_INDEX[f'{side}_knee']] = pelvis + [0.45, y, 0.0]
+        body[JOINT_INDEX[f'{side}_ankle']] = pelvis + [0.45, y, -0.42]
+        body[JOINT_INDEX[f'{side}_foot']] = pelvis + [0.55, y, -0.47]
+    for name, up in (('spine1', 0.1), ('spine2', 0.2), ('spine3', 0.3), ('neck', 0.5), ('head', 0.65)):
+        body[JOINT_INDEX[name]] = pelvis + [0.0, 0.0, up]
+    frames = np.repeat(body[None], int(seconds * fps), axis=0)
+    frames += np.random.default_rng(0).normal(0.0, 0.002, frames.shape)  # a tracker's jitter
+    return Trajectory.from_array(frames, fps=fps)
+
+
+def test_a_body_sitting_in_an_interaction_gets_a_seat_in_every_published_layout():
+    predictor = Predictor.untrained('small', seed=3)
+    # The head made sure of an interaction everywhere: its last layer's bias alone, at +10.
+    head = predictor.network.interaction[-1]
+    with torch.no_grad():
+        head.weight.zero_()
+        head.bias.fill_(10.0)
+    window = _seated_window()
+
+    def seats_under_the_pelvis(layout):
+        return [b for b in layout.boxes if b.label == 'chair' and np.allclose(b.size, CHAIR_SIZE)
+                and np.allclose(b.center[:2], [1.0, 2.0], atol=0.01)]
+
+    prediction = predictor.predict_with_samples(window, n=3)
+    for layout in (prediction.ml, *prediction.samples):
+        [seat] = seats_under_the_pelvis(layout)
+        assert seat.center[2] == pytest.approx(CHAIR_SIZE[2] / 2, abs=0.02)  # on the feet's floor
+        assert seat.yaw == pytest.approx(0.0, abs=0.05)  # facing where the hips face, +x
+        assert seat.score == pytest.approx(0.5 * torch.sigmoid(torch.tensor(10.0)).item(), rel=1e-6)
+    off = Predictor(predictor.model, replace(predictor.decode_config, seat_completion=False), predictor.meta)
+    assert not seats_under_the_pelvis(off.predict(window))
