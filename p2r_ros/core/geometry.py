@@ -138,11 +138,19 @@ def distance_to_boxes(points: np.ndarray, boxes: np.ndarray) -> np.ndarray:
     return np.linalg.norm(outside, axis=-1)
 
 
-def footprint_distances(point: np.ndarray, boxes: np.ndarray) -> np.ndarray:
-    """(N,) horizontal distance from an xy point to each box's (N, 7) footprint, 0 inside it."""
-    flat = check_boxes(boxes).copy()
-    flat[:, 2] = 0.0
-    return distance_to_boxes(np.array([[point[0], point[1], 0.0]]), flat)[0]
+def footprint_distances(points: np.ndarray, boxes: np.ndarray) -> np.ndarray:
+    """Horizontal distance from xy points to each box's (N, 7) footprint, 0 inside it: (N,) for
+    one point (x, y[, z]), (P, N) for points (P, 2 or 3); heights play no part.
+    """
+    p = np.asarray(points, dtype=np.float64)
+    xy = p[..., :2].reshape(-1, 2)
+    b = check_boxes(boxes)
+    d = xy[:, None, :] - b[None, :, :2]
+    c, s = np.cos(b[:, YAW]), np.sin(b[:, YAW])
+    along = np.abs(d[..., 0] * c + d[..., 1] * s) - b[:, 3] / 2.0
+    across = np.abs(d[..., 1] * c - d[..., 0] * s) - b[:, 4] / 2.0
+    out = np.hypot(np.maximum(along, 0.0), np.maximum(across, 0.0))
+    return out[0] if p.ndim == 1 else out
 
 
 def path_crosses_footprints(path: np.ndarray, boxes: np.ndarray,

@@ -7,7 +7,7 @@ encoder pass; only the mixture decoders run per hypothesis.
 """
 
 from collections.abc import Sequence
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
@@ -30,7 +30,7 @@ from p2r_ros.model import (
     sizes_from_json,
 )
 from p2r_ros.model.decode import set_on_floor, with_class_sizes
-from p2r_ros.model.seats import KIND_SHARE, completed_seats
+from p2r_ros.model.seats import KIND_SHARE, RestSeats, rest_seats
 
 WEIGHTS_DIR = Path(__file__).resolve().parents[1] / 'weights'
 DEFAULT_WEIGHTS = WEIGHTS_DIR / 'p2r_small'
@@ -146,11 +146,33 @@ class Predictor:
     def _uses_posture(self) -> bool:
         return self.decode_config.seat_evidence or self.decode_config.seat_completion
 
+    def _rest_seats(self, enc: Encoding, joints: Sequence[np.ndarray], trajs: Sequence[Trajectory],
+                    threshold: float | None) -> list[RestSeats] | None:
+        """Each window's seats under its rests (p2r_ros.model.seats), fitted to the class sizes and
+        set on the floor as the network's boxes are; None with decode.seat_completion off.
+        """
+        config = self.decode_config
+        if not config.seat_completion:
+            return None
+        limit = config.publish_threshold if threshold is None else threshold
+        interaction = torch.sigmoid(enc.interaction_logits).cpu().numpy()
+        resting = enc.resting.cpu().numpy().astype(bool)
+        found = []
+        for w, traj in enumerate(trajs):
+            seats = rest_seats(joints[w], resting[w], interaction[w],
+                               traj.duration_s / (len(joints[w]) - 1), limit)
+            if len(seats):
+                fitted = with_class_sizes(seats.boxes, seats.labels, self.class_sizes, config.size_prior)
+                seats = replace(seats, boxes=set_on_floor(fitted, seats.labels, config.floor_gap))
+            found.append(seats)
+        return found
+
     def _layouts(self, out: BoxOutputs, enc: Encoding, rows: Sequence[int],
-                 offsets: Sequence[np.ndarray], joints: Sequence[np.ndarray],
+                 offsets: Sequence[np.ndarray], seats: Sequence[RestSeats] | None,
                  trajs: Sequence[Trajectory], threshold: float | None) -> list[Layout]:
         """The layout of each batch row of `out`, row i decoded against window rows[i] of `enc`,
-        in the model frame of offsets[i] with its joints[i], and stamped by trajs[i].
+        in the model frame of offsets[i], given the seats[i] it lacks (None: none), and stamped
+        by trajs[i].
         """
         index = torch.as_tensor(list(rows), dtype=torch.long, device=enc.root.device)
 
@@ -160,24 +182,16 @@ class Predictor:
                 return t[index[:1]].expand(len(rows), *t.shape[1:])
             return t[index]
 
-        config = self.decode_config
-        found = decode_boxes(out, per_row(enc.root), config, 'publish', threshold, self.class_sizes,
-                             per_row(enc.resting), per_row(enc.feet))
-        limit = config.publish_threshold if threshold is None else threshold
-        interaction = torch.sigmoid(enc.interaction_logits).cpu().numpy()
-        resting = enc.resting.cpu().numpy().astype(bool)
+        found = decode_boxes(out, per_row(enc.root), self.decode_config, 'publish', threshold,
+                             self.class_sizes, per_row(enc.resting), per_row(enc.feet))
         layouts = []
         for i, detections in enumerate(found):
             boxes, labels, scores = detections.boxes, detections.labels, detections.scores
-            if config.seat_completion:
-                w = rows[i]
-                frame_s = trajs[i].duration_s / (len(joints[i]) - 1)
-                seats, kinds, objectness = completed_seats(joints[i], resting[w], interaction[w],
-                                                           frame_s, boxes, labels, limit)
-                seats = set_on_floor(with_class_sizes(seats, kinds, self.class_sizes, config.size_prior),
-                                     kinds, config.floor_gap)  # sized as the network's seats
-                boxes, labels = np.vstack([boxes, seats]), np.r_[labels, kinds]
-                scores = np.r_[scores, objectness * KIND_SHARE]
+            if seats is not None and len(seats[i]):
+                add = seats[i].missing_from(boxes, labels)
+                boxes = np.vstack([boxes, seats[i].boxes[add]])
+                labels = np.r_[labels, seats[i].labels[add]]
+                scores = np.r_[scores, seats[i].objectness[add] * KIND_SHARE]
             boxes = boxes.copy()
             boxes[:, :3] += offsets[i]
             layouts.append(Layout.from_arrays(boxes, labels, scores, trajs[i].frame_id,
@@ -217,8 +231,9 @@ class Predictor:
         if not trajs:
             return []
         enc, offsets, joints = self._encode(trajs, floors)
+        seats = self._rest_seats(enc, joints, trajs, threshold)
         with torch.no_grad():
-            ml = self._layouts(self.network.decode_ml(enc), enc, range(len(trajs)), offsets, joints,
+            ml = self._layouts(self.network.decode_ml(enc), enc, range(len(trajs)), offsets, seats,
                                trajs, threshold)
             if samples == 0:
                 return [Prediction(ml=layout, samples=()) for layout in ml]
@@ -232,7 +247,7 @@ class Predictor:
             predictions = []
             for w, (layout, offset, traj) in enumerate(zip(ml, offsets, trajs, strict=True)):
                 drawn = self._layouts(hypotheses.rows(slice(w, None, len(trajs))), enc, [w] * samples,
-                                      [offset] * samples, [joints[w]] * samples, [traj] * samples,
-                                      threshold)
+                                      [offset] * samples, None if seats is None else [seats[w]] * samples,
+                                      [traj] * samples, threshold)
                 predictions.append(Prediction(ml=layout, samples=tuple(drawn)))
         return predictions

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from p2r_ros.core.classes import CLASS_INDEX, SEAT_CLASSES
+from p2r_ros.core.classes import CLASS_INDEX, CLASSES, SEAT_CLASSES
 from p2r_ros.core.geometry import footprint_distances, wrap_angle
 from p2r_ros.core.skeleton import JOINT_INDEX, ROOT
 
@@ -35,7 +35,7 @@ MIN_REST_S = 4.0
 # A completed seat's score is its objectness times this: the posture says that a seat is there,
 # not which kind (chair, stool, bench, sofa) nor quite where its edges are.
 KIND_SHARE = 0.5
-_SEAT_IDS = np.array([CLASS_INDEX[name] for name in sorted(SEAT_CLASSES)])
+_SEATS = np.array([name in SEAT_CLASSES for name in CLASSES])
 
 
 @dataclass
@@ -92,30 +92,52 @@ def sofa_box(stay: Stay, floor: float, width: float = SOFA_WIDTH, height: float 
     return np.array([*centre, floor + height / 2.0, length, width, height, wrap_angle(yaw)])
 
 
-def completed_seats(joints: np.ndarray, resting: np.ndarray, interaction: np.ndarray,
-                    frame_s: float, boxes: np.ndarray, labels: np.ndarray,
-                    threshold: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The seats to add to a window's published boxes (N, 7) of labels (N,): (K, 7) boxes, (K,)
-    labels and (K,) objectness, one per run of resting frames (T,) of joints (T, 22, 3), floor at
-    z = 0, frames frame_s apart, that lasts MIN_REST_S, whose mean interaction probability (T,)
-    passes threshold and under whose mean pelvis no seat-class box of `boxes` (nor one added
-    before) stands. A seat's objectness is that mean.
+@dataclass(frozen=True)
+class RestSeats:
+    """The seats a window's rests call for: (K, 7) boxes, (K,) labels, (K,) objectness, and the
+    (K, 2) mean pelvis of each rest, by which a layout's own seats are found under it.
     """
-    rows, kinds, objectness = [], [], []
-    seats = boxes[np.isin(labels, _SEAT_IDS)]
+
+    boxes: np.ndarray
+    labels: np.ndarray
+    objectness: np.ndarray
+    pelvis: np.ndarray
+
+    def __len__(self) -> int:
+        """Number of seats."""
+        return len(self.boxes)
+
+    def missing_from(self, boxes: np.ndarray, labels: np.ndarray) -> np.ndarray:
+        """(K,) bool: the seats whose pelvis has no seat-class box of a layout's boxes (N, 7) of
+        labels (N,) within UNDER_PELVIS of its footprint: those the layout lacks.
+        """
+        seats = boxes[_SEATS[labels]]
+        if not len(seats):
+            return np.ones(len(self), dtype=bool)
+        return ~(footprint_distances(self.pelvis, seats) <= UNDER_PELVIS).any(axis=1)
+
+
+def rest_seats(joints: np.ndarray, resting: np.ndarray, interaction: np.ndarray, frame_s: float,
+               threshold: float) -> RestSeats:
+    """One seat per run of resting frames (T,) of joints (T, 22, 3), floor at z = 0, frames
+    frame_s apart, that lasts MIN_REST_S and whose mean interaction probability (T,) passes
+    threshold, but none under the pelvis of a seat given before (sitting down twice on one chair);
+    a seat's objectness is that mean. Found once per window, the seats are then given to each
+    of its layouts that lacks them (RestSeats.missing_from).
+    """
+    rows, kinds, objectness, pelvis = [], [], [], []
     edges = np.flatnonzero(np.diff(np.r_[0, np.asarray(resting, dtype=np.int8), 0]))
     for first, end in zip(edges[::2], edges[1::2], strict=True):
         p = float(np.mean(interaction[first:end]))
         if not p > threshold or (end - first) * frame_s < MIN_REST_S - 1e-9:
             continue
         run = joints[first:end]
-        stay = stay_of(run, lying_frames(run), 0.0)
-        if len(seats) and (footprint_distances(stay.pelvis_xy, seats) <= UNDER_PELVIS).any():
+        stay = stay_of(run, lying_frames(run), (end - first) * frame_s)
+        if rows and (footprint_distances(stay.pelvis_xy, np.array(rows)) <= UNDER_PELVIS).any():
             continue
-        row = sofa_box(stay, 0.0) if stay.lying else chair_box(stay, 0.0)
-        rows.append(row)
+        rows.append(sofa_box(stay, 0.0) if stay.lying else chair_box(stay, 0.0))
         kinds.append(CLASS_INDEX['sofa' if stay.lying else 'chair'])
         objectness.append(p)
-        seats = np.vstack([seats, row[None]])
-    return (np.array(rows).reshape(-1, 7), np.array(kinds, dtype=np.int64),
-            np.array(objectness, dtype=np.float64))
+        pelvis.append(stay.pelvis_xy)
+    return RestSeats(np.array(rows).reshape(-1, 7), np.array(kinds, dtype=np.int64),
+                     np.array(objectness, dtype=np.float64), np.array(pelvis).reshape(-1, 2))

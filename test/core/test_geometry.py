@@ -329,3 +329,7 @@ def test_footprint_distances_ignore_height_and_follow_the_yaw():
     np.testing.assert_allclose(footprint_distances(np.array([2.0, 0.0, 0.9]), boxes), [1.0, 1.5])
     np.testing.assert_allclose(footprint_distances(np.array([0.0, 1.5]), boxes), [1.0, 0.5])
     np.testing.assert_allclose(footprint_distances(np.array([0.9, 0.0]), boxes), [0.0, 0.4])
+    many = footprint_distances(np.array([[2.0, 0.0, 0.9], [0.0, 1.5, 0.0], [0.9, 0.0, 5.0]]), boxes)
+    np.testing.assert_allclose(many, [[1.0, 1.5], [1.0, 0.5], [0.0, 0.4]])
+    corner = footprint_distances(np.array([[4.0, 4.5]]), boxes[:1])  # 3 m along, 4 m across
+    np.testing.assert_allclose(corner, [[5.0]])

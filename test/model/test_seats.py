@@ -5,7 +5,7 @@ import pytest
 
 from p2r_ros.core.classes import CLASS_INDEX
 from p2r_ros.core.skeleton import JOINT_INDEX, NUM_JOINTS, ROOT
-from p2r_ros.model.seats import CHAIR_SIZE, MIN_REST_S, completed_seats
+from p2r_ros.model.seats import CHAIR_SIZE, MIN_REST_S, rest_seats
 
 T = 20
 
@@ -26,10 +26,13 @@ def _body(pelvis=(1.0, 2.0, 0.5), neck_offset=(0.0, 0.0, 0.5)) -> np.ndarray:
     return joints
 
 
-def _complete(joints, resting, interaction, boxes=None, labels=None):
+def _complete(joints, resting, interaction, boxes=None, labels=None, frame_s=1.0):
+    """The seats a layout of boxes (N, 7) and labels (N,) (default: none) gets for the rests."""
     boxes = np.zeros((0, 7)) if boxes is None else boxes
     labels = np.zeros(0, np.int64) if labels is None else labels
-    return completed_seats(joints, resting, interaction, 1.0, boxes, labels, threshold=0.5)
+    seats = rest_seats(joints, resting, interaction, frame_s, threshold=0.5)
+    add = seats.missing_from(boxes, labels)
+    return seats.boxes[add], seats.labels[add], seats.objectness[add]
 
 
 def test_a_body_resting_in_an_interaction_gets_a_chair_under_the_pelvis_facing_its_hips():
@@ -52,10 +55,8 @@ def test_no_seat_is_added_outside_an_interaction_or_where_the_network_gave_one()
     crouch = np.zeros(T, dtype=bool)
     crouch[5:9] = True  # 4 frames of 0.9 s: 3.6 s, a crouch to a low shelf, under MIN_REST_S
     assert MIN_REST_S == 4.0
-    assert len(completed_seats(_body(), crouch, np.ones(T), 0.9, np.zeros((0, 7)), np.zeros(0, np.int64),
-                               0.5)[0]) == 0
-    assert len(completed_seats(_body(), crouch, np.ones(T), 1.0, np.zeros((0, 7)), np.zeros(0, np.int64),
-                               0.5)[0]) == 1  # 4 s: sat
+    assert len(_complete(_body(), crouch, np.ones(T), frame_s=0.9)[0]) == 0
+    assert len(_complete(_body(), crouch, np.ones(T), frame_s=1.0)[0]) == 1  # 4 s: sat
     sofa = np.array([[1.59, 2.0, 0.4, 1.0, 2.0, 0.8, 0.0]])  # its footprint 0.09 m from the pelvis
     assert len(_complete(_body(), resting, np.ones(T), sofa, np.array([CLASS_INDEX['sofa']]))[0]) == 0
     cabinet = np.array([[1.0, 2.0, 0.4, 0.5, 0.5, 0.8, 0.0]])  # under the pelvis, but no seat
