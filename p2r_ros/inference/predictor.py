@@ -188,7 +188,7 @@ class Predictor:
         for i, detections in enumerate(found):
             boxes, labels, scores = detections.boxes, detections.labels, detections.scores
             if seats is not None and len(seats[i]):
-                add = seats[i].missing_from(boxes, labels)
+                add = seats[i].missing_from(boxes, labels, self.decode_config.nms_iou)
                 boxes = np.vstack([boxes, seats[i].boxes[add]])
                 labels = np.r_[labels, seats[i].labels[add]]
                 scores = np.r_[scores, seats[i].objectness[add] * KIND_SHARE]

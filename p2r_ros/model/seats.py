@@ -1,13 +1,15 @@
 """A seat under a body that sat or lay: boxes from posture, where the network gave none.
 
 Nobody sits in the air. Where the window's body rests on something (p2r_ros.model.posture: thighs
-flat, trunk upright or flat, the pelvis off the floor, for a second at least) during what the
-interaction head calls an interaction, and no seat-class box the network gave is under the
-resting pelvis, a seat box is put there: a chair under a sitting pelvis facing where the hips
-face, a sofa along a lying body. The network trained on generated data misses seats the generator
-never lists as used (the chair under a typist) and, on real people, seats it has not learned to
-see; the posture finds those, while the interaction head keeps out the rests that are no use of
-anything (a squat held to look under a bed).
+flat, trunk upright or flat, the pelvis off the floor) for MIN_REST_S during what the interaction
+head calls an interaction, and no seat-class box the network gave is under the resting pelvis or
+overlaps the seat, a chair is put under the sitting pelvis, facing where the hips face. The
+network trained on generated data misses seats the generator never lists as used (the chair under
+a typist) and, on real people, seats it has not learned to see; the posture finds those, while
+the interaction head keeps out the rests that are no use of anything (a squat held to look under
+a bed). A body that lies gets no seat here: the network finds the beds and sofas lain on (no
+generated take that lies lacked one), and a crouch bent over a bathtub has a lying trunk on flat
+thighs for seconds.
 
 The seat rule (p2r_ros.training.seat_rule, the baseline of every table) draws its boxes with the
 same geometry, from its own cruder test of a low pelvis.
@@ -18,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from p2r_ros.core.classes import CLASS_INDEX, CLASSES, SEAT_CLASSES
-from p2r_ros.core.geometry import footprint_distances, wrap_angle
+from p2r_ros.core.geometry import aabb_iou, footprint_distances, wrap_angle
 from p2r_ros.core.skeleton import JOINT_INDEX, ROOT
 
 _NECK, _LEFT_HIP, _RIGHT_HIP = JOINT_INDEX['neck'], JOINT_INDEX['left_hip'], JOINT_INDEX['right_hip']
@@ -107,21 +109,25 @@ class RestSeats:
         """Number of seats."""
         return len(self.boxes)
 
-    def missing_from(self, boxes: np.ndarray, labels: np.ndarray) -> np.ndarray:
-        """(K,) bool: the seats whose pelvis has no seat-class box of a layout's boxes (N, 7) of
-        labels (N,) within UNDER_PELVIS of its footprint: those the layout lacks.
+    def missing_from(self, boxes: np.ndarray, labels: np.ndarray, overlap: float) -> np.ndarray:
+        """(K,) bool: the seats a layout of boxes (N, 7) and labels (N,) lacks: no seat-class box
+        of it is within UNDER_PELVIS of the seat's pelvis, nor overlaps the seat by more than
+        `overlap` (IoU of the axis-aligned hulls, as decoding's NMS: the network's own box of a
+        bed lain on askew is that bed, not a place for a second one).
         """
         seats = boxes[_SEATS[labels]]
         if not len(seats):
             return np.ones(len(self), dtype=bool)
-        return ~(footprint_distances(self.pelvis, seats) <= UNDER_PELVIS).any(axis=1)
+        under = (footprint_distances(self.pelvis, seats) <= UNDER_PELVIS).any(axis=1)
+        return ~under & ~(aabb_iou(self.boxes, seats) > overlap).any(axis=1)
 
 
 def rest_seats(joints: np.ndarray, resting: np.ndarray, interaction: np.ndarray, frame_s: float,
                threshold: float) -> RestSeats:
-    """One seat per run of resting frames (T,) of joints (T, 22, 3), floor at z = 0, frames
-    frame_s apart, that lasts MIN_REST_S and whose mean interaction probability (T,) passes
-    threshold, but none under the pelvis of a seat given before (sitting down twice on one chair);
+    """One chair per run of resting frames (T,) of joints (T, 22, 3), floor at z = 0, frames
+    frame_s apart, that sits (most frames do not lie), lasts MIN_REST_S and whose mean interaction
+    probability (T,) passes threshold, but none under the pelvis of a chair given before (sitting
+    down twice on one chair);
     a seat's objectness is that mean. Found once per window, the seats are then given to each
     of its layouts that lacks them (RestSeats.missing_from).
     """
@@ -133,10 +139,12 @@ def rest_seats(joints: np.ndarray, resting: np.ndarray, interaction: np.ndarray,
             continue
         run = joints[first:end]
         stay = stay_of(run, lying_frames(run), (end - first) * frame_s)
+        if stay.lying:
+            continue
         if rows and (footprint_distances(stay.pelvis_xy, np.array(rows)) <= UNDER_PELVIS).any():
             continue
-        rows.append(sofa_box(stay, 0.0) if stay.lying else chair_box(stay, 0.0))
-        kinds.append(CLASS_INDEX['sofa' if stay.lying else 'chair'])
+        rows.append(chair_box(stay, 0.0))
+        kinds.append(CLASS_INDEX['chair'])
         objectness.append(p)
         pelvis.append(stay.pelvis_xy)
     return RestSeats(np.array(rows).reshape(-1, 7), np.array(kinds, dtype=np.int64),

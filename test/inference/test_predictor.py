@@ -164,7 +164,7 @@ def test_a_checkpoint_older_than_the_interaction_head_loads_without_it_or_its_ga
     model = {k: v for k, v in predictor.meta['model'].items() if k != 'interaction_head'}
     weights = {k: v for k, v in predictor.model.state_dict().items()
                if not k.startswith('interaction.')}
-    # Seats completed from posture follow the head too (seats.completed_seats): left out here.
+    # Seats completed from posture follow the head too (seats.rest_seats): left out here.
     decode = {k: v for k, v in asdict(predictor.decode_config).items() if k != 'interaction_gate'}
     decode['seat_completion'] = False
     save_checkpoint(tmp_path / 'old', weights, {'model': model, 'decode': decode, 'preset': 'small'})

@@ -26,12 +26,12 @@ def _body(pelvis=(1.0, 2.0, 0.5), neck_offset=(0.0, 0.0, 0.5)) -> np.ndarray:
     return joints
 
 
-def _complete(joints, resting, interaction, boxes=None, labels=None, frame_s=1.0):
+def _complete(joints, resting, interaction, boxes=None, labels=None, frame_s=1.0, overlap=0.1):
     """The seats a layout of boxes (N, 7) and labels (N,) (default: none) gets for the rests."""
     boxes = np.zeros((0, 7)) if boxes is None else boxes
     labels = np.zeros(0, np.int64) if labels is None else labels
     seats = rest_seats(joints, resting, interaction, frame_s, threshold=0.5)
-    add = seats.missing_from(boxes, labels)
+    add = seats.missing_from(boxes, labels, overlap)
     return seats.boxes[add], seats.labels[add], seats.objectness[add]
 
 
@@ -62,15 +62,19 @@ def test_no_seat_is_added_outside_an_interaction_or_where_the_network_gave_one()
     cabinet = np.array([[1.0, 2.0, 0.4, 0.5, 0.5, 0.8, 0.0]])  # under the pelvis, but no seat
     boxes, labels, _ = _complete(_body(), resting, np.ones(T), cabinet, np.array([CLASS_INDEX['cabinet']]))
     assert labels.tolist() == [CLASS_INDEX['chair']]
-    far = sofa + [0.06, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # 0.15 m from the pelvis: not under it
+    far = sofa + [0.06, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # 0.15 m from the pelvis: not under it,
     assert len(_complete(_body(), resting, np.ones(T), far, np.array([CLASS_INDEX['sofa']]))[0]) == 1
+    # A bench whose footprint starts 0.12 m behind the pelvis overlaps the chair (IoU 0.07 of the
+    # hulls): the same seat when overlaps above 0.05 count, another one at 0.1.
+    bench = np.array([[1.0, 2.42, 0.225, 1.2, 0.6, 0.45, 0.0]])
+    kinds = np.array([CLASS_INDEX['bench']])
+    assert len(_complete(_body(), resting, np.ones(T), bench, kinds, overlap=0.05)[0]) == 0
+    assert len(_complete(_body(), resting, np.ones(T), bench, kinds, overlap=0.1)[0]) == 1
 
 
-def test_a_lying_body_gets_a_sofa_along_it_and_one_seat_serves_two_rests():
-    lying = _body(neck_offset=(0.5, 0.0, 0.0))  # trunk along +x, head at 1.7, feet at 0.1
-    boxes, labels, _ = _complete(lying, np.ones(T, dtype=bool), np.ones(T))
-    assert labels.tolist() == [CLASS_INDEX['sofa']]
-    np.testing.assert_allclose(boxes[0, [0, 1, 3, 6]], [0.9, 2.0, 1.8, 0.0], atol=1e-12)
+def test_a_lying_body_gets_no_seat_and_one_chair_serves_two_rests():
+    lying = _body(neck_offset=(0.5, 0.0, 0.0))  # trunk along +x: the network finds beds and sofas
+    assert len(_complete(lying, np.ones(T, dtype=bool), np.ones(T))[0]) == 0
     twice = np.ones(T, dtype=bool)
     twice[8:12] = False  # sat down, up and down again at the same spot
     boxes, labels, objectness = _complete(_body(), twice, np.linspace(0.6, 1.0, T))
