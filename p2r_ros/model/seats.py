@@ -1,4 +1,4 @@
-"""A seat under a body that sat or lay: boxes from posture, where the network gave none.
+"""A seat under a body that sat: boxes from posture, where the network gave none.
 
 Nobody sits in the air. Where the window's body rests on something (p2r_ros.model.posture: thighs
 flat, trunk upright or flat, the pelvis off the floor) for MIN_REST_S during what the interaction
@@ -31,8 +31,8 @@ SOFA_MIN_LENGTH = 1.6  # m: a sofa is at least this long, whatever the body's ex
 SOFA_MARGIN = 0.2  # m added to the body's extent along its axis
 LYING_ANGLE_DEG = 60.0  # a torso further than this from vertical lies
 UNDER_PELVIS = 0.1  # m: a box whose footprint comes this near the mean resting pelvis is under it
-# s a rest lasts at the least to be given a seat: in the generated data a crouch to a cabinet's
-# bottom shelf rests the body like sitting for 1-4 s, sitting lasts 6 s and more.
+# s a rest lasts at the least to be given a seat: in the generated takes a crouch to a cabinet's
+# bottom shelf rests the body like sitting for 1-4 s, and 95 % of the sits last over 5.5 s.
 MIN_REST_S = 4.0
 # A completed seat's score is its objectness times this: the posture says that a seat is there,
 # not which kind (chair, stool, bench, sofa) nor quite where its edges are.
