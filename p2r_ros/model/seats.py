@@ -8,8 +8,8 @@ network trained on generated data misses seats the generator never lists as used
 a typist) and, on real people, seats it has not learned to see; the posture finds those, while
 the interaction head keeps out the rests that are no use of anything (a squat held to look under
 a bed). A body that lies gets no seat here: on the generated takes that lie, completing lying
-rests added a seat to none, and a crouch bent over a bathtub has a lying trunk on flat thighs for
-seconds.
+rests added a seat to none, and a crouch bent far forward (in the bundled house's bathroom) has a
+lying trunk on flat thighs for seconds.
 
 The seat rule (p2r_ros.training.seat_rule, the baseline of every table) draws its boxes with the
 same geometry, from its own cruder test of a low pelvis.
