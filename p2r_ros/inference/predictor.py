@@ -29,7 +29,7 @@ from p2r_ros.model import (
     passing_objectness,
     sizes_from_json,
 )
-from p2r_ros.model.decode import set_on_floor, with_class_sizes
+from p2r_ros.model.decode import objectness_threshold, set_on_floor, with_class_sizes
 from p2r_ros.model.seats import KIND_SHARE, RestSeats, rest_seats
 
 WEIGHTS_DIR = Path(__file__).resolve().parents[1] / 'weights'
@@ -154,7 +154,7 @@ class Predictor:
         config = self.decode_config
         if not config.seat_completion:
             return None
-        limit = config.publish_threshold if threshold is None else threshold
+        limit = objectness_threshold(config, 'publish', threshold)
         interaction = torch.sigmoid(enc.interaction_logits).cpu().numpy()
         resting = enc.resting.cpu().numpy().astype(bool)
         found = []

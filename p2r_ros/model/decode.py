@@ -152,7 +152,7 @@ def _numpy(t: torch.Tensor) -> np.ndarray:
     return t.detach().to('cpu', torch.float64).numpy()
 
 
-def _threshold(config: DecodeConfig, mode: str, threshold: float | None) -> float:
+def objectness_threshold(config: DecodeConfig, mode: str, threshold: float | None) -> float:
     """The objectness threshold of a decode call: the override, else the mode's own."""
     if mode not in MODES:
         raise ValueError(f'unknown decode mode {mode!r}; known: {", ".join(MODES)}')
@@ -287,7 +287,7 @@ def passing_objectness(objectness_logits: torch.Tensor, evidence_logits: torch.T
     arguments (the same computation, so the same decision): the only ones whose boxes it can emit.
     """
     passing = box_objectness(objectness_logits, evidence_logits, config) \
-        > _threshold(config, mode, threshold)
+        > objectness_threshold(config, mode, threshold)
     return torch.from_numpy(passing).to(objectness_logits.device)
 
 
@@ -310,7 +310,7 @@ def decode_boxes(out: BoxOutputs, root: torch.Tensor, config: DecodeConfig,
     """
     if sizes is not None and (np.ndim(sizes) != 3 or np.shape(sizes)[::2] != (NUM_CLASSES, 3)):
         raise ValueError(f'sizes must have shape ({NUM_CLASSES}, templates, 3), got {np.shape(sizes)}')
-    threshold = _threshold(config, mode, threshold)
+    threshold = objectness_threshold(config, mode, threshold)
     b, s = out.labels.shape
     if not isinstance(root, torch.Tensor) or root.ndim != 3 or root.shape[0] != b \
             or root.shape[2] != 3:

@@ -94,6 +94,15 @@ def sofa_box(stay: Stay, floor: float, width: float = SOFA_WIDTH, height: float 
     return np.array([*centre, floor + height / 2.0, length, width, height, wrap_angle(yaw)])
 
 
+def seats_under(pelvis: np.ndarray, boxes: np.ndarray, labels: np.ndarray) -> np.ndarray:
+    """(P, N) bool: box n (of boxes (N, 7), labels (N,)) is of a seat class and its footprint comes
+    within UNDER_PELVIS of the xy pelvis position p (of pelvis (P, 2 or 3)): a seat under it.
+    """
+    if not len(boxes):
+        return np.zeros((len(pelvis), 0), dtype=bool)
+    return _SEATS[labels][None] & (footprint_distances(pelvis, boxes) <= UNDER_PELVIS)
+
+
 @dataclass(frozen=True)
 class RestSeats:
     """The seats a window's rests call for: (K, 7) boxes, (K,) labels, (K,) objectness, and the
@@ -115,11 +124,11 @@ class RestSeats:
         `overlap` (IoU of the axis-aligned hulls, as decoding's NMS: the network's own box of a
         bed lain on askew is that bed, not a place for a second one).
         """
-        seats = boxes[_SEATS[labels]]
-        if not len(seats):
+        seats = _SEATS[labels]
+        if not seats.any():
             return np.ones(len(self), dtype=bool)
-        under = (footprint_distances(self.pelvis, seats) <= UNDER_PELVIS).any(axis=1)
-        return ~under & ~(aabb_iou(self.boxes, seats) > overlap).any(axis=1)
+        under = seats_under(self.pelvis, boxes, labels).any(axis=1)
+        return ~under & ~(aabb_iou(self.boxes, boxes[seats]) > overlap).any(axis=1)
 
 
 def rest_seats(joints: np.ndarray, resting: np.ndarray, interaction: np.ndarray, frame_s: float,

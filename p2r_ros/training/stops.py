@@ -13,13 +13,12 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from p2r_ros.core.classes import SEAT_CLASSES
 from p2r_ros.core.geometry import footprint_distances
 from p2r_ros.core.layout import Box, Layout
 from p2r_ros.core.skeleton import ROOT
 from p2r_ros.core.trajectory import Trajectory
 from p2r_ros.model.posture import sitting_frames
-from p2r_ros.model.seats import UNDER_PELVIS
+from p2r_ros.model.seats import seats_under
 
 
 def stops(pelvis: np.ndarray, fps: float, speed: float, min_stop: float) -> list[tuple[int, int]]:
@@ -37,15 +36,12 @@ def seated(joints: np.ndarray) -> np.ndarray:
 
 
 def seat_under(point: np.ndarray, layout: Layout) -> Box | None:
-    """The best-scored seat-class box of a layout whose footprint lies within UNDER_PELVIS of
-    an xy point (a mean pelvis), or None.
+    """The best-scored seat of a layout under an xy point, a mean pelvis (seats.seats_under, the
+    test seat completion makes too), or None.
     """
-    seats = [b for b in layout.boxes if b.label in SEAT_CLASSES]
-    if not seats:
-        return None
-    near = footprint_distances(point, np.stack([b.as_array() for b in seats])) <= UNDER_PELVIS
-    return max((b for b, ok in zip(seats, near, strict=True) if ok), key=lambda b: b.score,
-               default=None)
+    boxes, labels, scores = layout.arrays()
+    under = np.flatnonzero(seats_under(np.asarray(point)[None], boxes, labels)[0])
+    return layout.boxes[under[np.argmax(scores[under])]] if len(under) else None
 
 
 @dataclass(frozen=True)
