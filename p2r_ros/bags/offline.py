@@ -35,6 +35,7 @@ from p2r_ros.streaming.errors import RejectedFrameError
 from p2r_ros.streaming.output import LayoutOutput, SceneOutput
 from p2r_ros.streaming.params import (
     INPUT_TYPES,
+    make_confirm_settings,
     make_map_settings,
     make_settings,
     make_source,
@@ -44,7 +45,8 @@ from p2r_ros.streaming.params import (
 from p2r_ros.streaming.scene_map import SceneMap
 from p2r_ros.streaming.stream import Job, LayoutStream, PoseSource, run_jobs
 
-# Called with each tick's log time and prediction, in order, as they are published.
+# Called with each tick's log time and prediction, in order, as they are published: the model's
+# prediction, before confirmation (streaming.confirm) kept what the markers show.
 LayoutCallback = Callable[[int, Prediction], None]
 
 # Windows per encoder pass by default: bench/bench_offline.py --batches measures the choice.
@@ -59,7 +61,7 @@ class OfflineResult:
     """
 
     layouts: int = 0
-    last: Prediction | None = None  # the prediction of the last window, which saw the most
+    last: Prediction | None = None  # the last window's prediction as published (its confirmed boxes)
     last_window: Trajectory | None = None  # the window of the last prediction
     map: SceneMap | None = None  # every window fused (streaming/scene_map.py)
     counters: dict[str, int] = field(default_factory=dict)
@@ -197,7 +199,8 @@ class _BagRun:
         self.period_ns = round(1e9 / values['inference_rate_hz'])
         self.batch_size = batch
         self.in_flight = 2 * workers  # batches allowed to wait for their inference before reading on
-        self.output = LayoutOutput(self._write_markers, make_style(values), values['output_frame'])
+        self.output = LayoutOutput(self._write_markers, make_style(values), values['output_frame'],
+                                   make_confirm_settings(values))
         self.scene_output = SceneOutput(SceneMap(make_map_settings(values)), self._write_markers,
                                         make_style(values), values['output_frame'])
         self.result = OfflineResult()
@@ -308,9 +311,9 @@ class _BagRun:
 
     def _publish(self, at_ns: int, job: Job, prediction: Prediction) -> None:
         self.result.layouts += 1
-        self.result.last, self.result.last_window = prediction, job.window
         if self.on_layout is not None:
             self.on_layout(at_ns, prediction)
         self._write_at_ns = at_ns
-        self.output.publish(prediction, job.window, job.with_samples)
+        shown = self.output.publish(prediction, job.window, job.with_samples)
+        self.result.last, self.result.last_window = shown, job.window
         self.scene_output.take(prediction, job.window)

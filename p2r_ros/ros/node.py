@@ -55,6 +55,7 @@ from p2r_ros.ros.process import ros_process
 from p2r_ros.streaming.errors import MapError, ParameterError, RejectedFrameError
 from p2r_ros.streaming.output import LayoutOutput, SceneOutput
 from p2r_ros.streaming.params import (
+    CONFIRM_PARAMS,
     INPUT_TYPES,
     MAP_PARAMS,
     NODE_NAME,
@@ -65,6 +66,7 @@ from p2r_ros.streaming.params import (
     Param,
     check_value,
     check_values,
+    make_confirm_settings,
     make_map_settings,
     make_settings,
     make_source,
@@ -154,7 +156,8 @@ class P2RNode(Node):
         def send(topic: str, data: bytes) -> None:
             publishers[topic].publish(data)
 
-        self.output = LayoutOutput(send, make_style(values), values['output_frame'])
+        self.output = LayoutOutput(send, make_style(values), values['output_frame'],
+                                   make_confirm_settings(values))
         # The map is shared by the worker (updates) and the executor thread (services, diagnostics).
         self._map_lock = threading.Lock()
         self.map_path: Path | None = None       # where the map is saved; None: nowhere
@@ -354,8 +357,7 @@ class P2RNode(Node):
         self.last_latency_s = time.monotonic() - began
         self.last_cpu_s = time.thread_time() - cpu_began
         self.stats['inferences'] += 1
-        self.last_prediction = prediction
-        self.output.publish(prediction, job.window, job.with_samples)
+        self.last_prediction = self.output.publish(prediction, job.window, job.with_samples)
         with self._map_lock:
             update = self.scene_output.take(prediction, job.window)
             if update is not None and update.changed and self.map_path is not None:
@@ -374,6 +376,7 @@ class P2RNode(Node):
         settings = {k: v for k, v in changes.items() if k in SETTINGS_PARAMS}
         style = {STYLE_PARAMS[k]: v for k, v in changes.items() if k in STYLE_PARAMS}
         map_settings = {MAP_PARAMS[k]: v for k, v in changes.items() if k in MAP_PARAMS}
+        confirm = {CONFIRM_PARAMS[k]: v for k, v in changes.items() if k in CONFIRM_PARAMS}
         try:
             if settings:
                 with self._lock:
@@ -382,6 +385,9 @@ class P2RNode(Node):
                 with self._map_lock:
                     scene = self.scene_output.scene
                     scene.settings = replace(scene.settings, **map_settings)
+            if confirm:
+                confirmation = self.output.confirmation
+                confirmation.settings = replace(confirmation.settings, **confirm)
             if style:
                 self.output.style = MarkerStyle(**{**vars(self.output.style), **style})
                 self.scene_output.style = self.output.style
@@ -405,7 +411,8 @@ class P2RNode(Node):
         with self._lock:
             out = self.stream.counters()
         out.update(self.stats)
-        out.update(published_layouts=self.output.published, stale_clears=self.output.stale_clears)
+        out.update(published_layouts=self.output.published, stale_clears=self.output.stale_clears,
+                   unconfirmed_boxes=self.output.confirmation.held_back)
         with self._map_lock:
             scene = self.scene_output.scene
             out.update(map_objects=len(scene), map_shown=len(scene.shown()),

@@ -2,11 +2,12 @@
 
 The live node and offline bag processing show the same markers in the same order, so one object
 per display decides them: each prediction replaces the previous one slot by slot (MarkerSlots
-DELETEs exactly the boxes that vanished), and a stale input deletes what is shown, once. The scene
-map outlives windows and silences, so its display is another object: every window goes into the
-map, and the map's shown objects go out, each in its own namespace, with DELETEs for the refuted.
-Where the bytes go is the caller's: the node hands over its publishers, offline processing its bag
-writer.
+DELETEs exactly the boxes that vanished), and a stale input deletes what is shown, once. A box is
+shown once the windows before it gave it too (streaming.confirm). The scene map outlives windows
+and silences, so its display is another object: every window goes into the map as the model gave
+it (the map asks for support of its own), and the map's shown objects go out, each in its own
+namespace, with DELETEs for the refuted. Where the bytes go is the caller's: the node hands over
+its publishers, offline processing its bag writer.
 """
 
 from collections.abc import Callable
@@ -23,6 +24,7 @@ from p2r_ros.messages.markers import (
     serialize_markers,
 )
 from p2r_ros.messages.topics import LAYOUT_TOPIC, SAMPLES_TOPIC, SCENE_TOPIC
+from p2r_ros.streaming.confirm import Confirmation, ConfirmSettings
 from p2r_ros.streaming.errors import MapError
 from p2r_ros.streaming.scene_map import MapUpdate, SceneMap
 
@@ -33,14 +35,16 @@ MarkerSink = Callable[[str, bytes], None]
 class LayoutOutput:
     """Turns predictions into marker updates on the two layout topics and remembers what is shown.
 
-    `output_frame` ('' = the window's own frame) and `style` may be replaced at any time; the next
-    update uses them.
+    `output_frame` ('' = the window's own frame), `style` and `confirmation.settings` may be
+    replaced at any time; the next update uses them.
     """
 
-    def __init__(self, send: MarkerSink, style: MarkerStyle, output_frame: str = '') -> None:
+    def __init__(self, send: MarkerSink, style: MarkerStyle, output_frame: str = '',
+                 confirm: ConfirmSettings | None = None) -> None:
         self.send = send
         self.style = style
         self.output_frame = output_frame
+        self.confirmation = Confirmation(confirm)
         self._ml_slots, self._sample_slots = MarkerSlots(), MarkerSlots()
         self._shown: tuple[str, int] | None = None  # frame and stamp of the layouts on display
         self.published = 0      # layouts sent
@@ -51,10 +55,12 @@ class LayoutOutput:
         """Whether some layout is on display."""
         return self._shown is not None
 
-    def publish(self, prediction: Prediction, window: Trajectory, with_samples: bool) -> None:
-        """Show a window's prediction, in the window's frame (or output_frame) and at the stamp of
-        its newest pose, so that consumers line the boxes up with the poses they came from.
+    def publish(self, prediction: Prediction, window: Trajectory, with_samples: bool) -> Prediction:
+        """Show a window's prediction, its confirmed boxes, in the window's frame (or output_frame)
+        and at the stamp of its newest pose, so that consumers line the boxes up with the poses
+        they came from. Returns what is shown.
         """
+        prediction = self.confirmation.confirm(prediction)
         frame = self.output_frame or window.frame_id
         stamp = int(window.timestamps_ns[-1])
         self.send(LAYOUT_TOPIC, serialize_markers(
@@ -64,9 +70,11 @@ class LayoutOutput:
                 self._sample_slots.update(sample_markers(prediction.samples, self.style)), frame, stamp))
         self._shown = (frame, stamp)
         self.published += 1
+        return prediction
 
     def clear_stale(self) -> bool:
         """Delete the layouts on display, once: nothing supports them any more. False if none were."""
+        self.confirmation.clear()
         if self._shown is None:
             return False
         frame, stamp = self._shown

@@ -17,6 +17,7 @@ from pathlib import Path
 import yaml
 
 from p2r_ros.messages.markers import MARKER_ARRAY_TYPE, MarkerStyle
+from p2r_ros.streaming.confirm import ConfirmSettings
 from p2r_ros.streaming.errors import ParameterError
 from p2r_ros.streaming.scene_map import MapSettings
 from p2r_ros.streaming.stream import PoseSource, StreamSettings
@@ -98,6 +99,17 @@ PARAMS: tuple[Param, ...] = (
     Param('device', 'cpu', 'torch device (cpu or cuda)', live=False),
     Param('threads', 1, 'torch CPU threads for inference', live=False, low=1, high=256),
     # Output.
+    Param('confirm_windows', _default(ConfirmSettings, 'windows'),
+          'a box is published on p2r/layout once one of this many windows before gave one of its '
+          'class nearby (0 = every box as the model gives it): a box of one window alone is mostly '
+          'the newest second read as a use (2: 0.31 -> 0.10 phantom boxes a minute of window on the '
+          'furniture-free real motion, for one tick of delay; docs/NODE.md)', low=0, high=100),
+    Param('confirm_distance_m', _default(ConfirmSettings, 'distance_m'),
+          "how close the earlier window's box of the class must be, centre to centre on the floor "
+          '(as map_match_distance_m)', low=0.0, high=10.0),
+    Param('confirm_within_s', _default(ConfirmSettings, 'within_s'),
+          'the earlier windows must have ended at most this long before, so a pause in the input '
+          'starts confirmation afresh (above confirm_windows / inference_rate_hz)', low=0.0, high=3600.0),
     Param('output_frame', '', 'frame_id of the markers; empty = the input frame'),
     Param('box_alpha', _default(MarkerStyle, 'box_alpha'),
           'opacity of maximum-likelihood boxes', low=0.0, high=1.0),
@@ -171,6 +183,7 @@ STYLE_PARAMS = {'box_alpha': 'box_alpha', 'sample_alpha': 'sample_alpha', 'line_
                  'text_height': 'text_height', 'marker_lifetime_s': 'lifetime_s'}
 SETTINGS_PARAMS = {f.name for f in fields(StreamSettings)}
 MAP_PARAMS = {f'map_{f.name}': f.name for f in fields(MapSettings)}
+CONFIRM_PARAMS = {f'confirm_{f.name}': f.name for f in fields(ConfirmSettings)}
 # The message type each input_type subscribes to, by its ROS name (as a bag and the graph name it).
 INPUT_TYPES = {'pose_array': 'geometry_msgs/msg/PoseArray', 'k4a_marker_array': MARKER_ARRAY_TYPE}
 CHOICES = {'input_type': tuple(INPUT_TYPES),
@@ -284,6 +297,11 @@ def make_settings(values: Mapping[str, object]) -> StreamSettings:
 def make_map_settings(values: Mapping[str, object]) -> MapSettings:
     """How windows update the scene map."""
     return MapSettings(**{field: values[name] for name, field in MAP_PARAMS.items()})
+
+
+def make_confirm_settings(values: Mapping[str, object]) -> ConfirmSettings:
+    """Which boxes of a window are published (streaming.confirm)."""
+    return ConfirmSettings(**{field: values[name] for name, field in CONFIRM_PARAMS.items()})
 
 
 def make_style(values: Mapping[str, object]) -> MarkerStyle:

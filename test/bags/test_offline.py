@@ -28,7 +28,8 @@ from p2r_ros.messages.topics import GROUND_TRUTH_TOPIC, LAYOUT_TOPIC, SCENE_TOPI
 from p2r_ros.messages.topics import RECORDED_POSES_TOPIC as POSES
 from p2r_ros.ros.node import P2RNode
 from p2r_ros.ros.replay import Replayer
-from p2r_ros.streaming.params import defaults, make_settings, make_source, make_window
+from p2r_ros.streaming.confirm import Confirmation
+from p2r_ros.streaming.params import defaults, make_confirm_settings, make_settings, make_source, make_window
 from p2r_ros.streaming.scene_map import SceneMap
 from p2r_ros.streaming.stream import Job, LayoutStream, run_job
 
@@ -50,11 +51,16 @@ def values(**changes):
 
 
 def run_collecting(*args, **kwargs):
-    """process_bag, and every (tick, prediction) it published, in order."""
+    """process_bag, and every (tick, prediction) it published, in order, as the model gave it."""
     published = []
     result = process_bag(*args, on_layout=lambda tick, p: published.append((tick, p)), **kwargs)
     assert result.layouts == len(published)
-    assert result.last is (published[-1][1] if published else None)
+    if published:  # the last layout as shown: the model's, its confirmed boxes (streaming.confirm)
+        last = published[-1][1]
+        assert result.last.ml.stamp_ns == last.ml.stamp_ns
+        assert set(result.last.ml.boxes) <= set(last.ml.boxes)
+    else:
+        assert result.last is None
     return result, published
 
 
@@ -76,13 +82,16 @@ def test_offline_processing_is_deterministic_and_copies_the_recording(tmp_path, 
     assert [(m.topic, m.log_time_ns, m.raw) for m in read_messages(tmp_path / 'a.mcap', [
         POSES, GROUND_TRUTH_TOPIC])] == copied  # the recording is copied byte for byte
     assert bag_topics(tmp_path / 'a.mcap')['/p2r/layout'] == 'visualization_msgs/msg/MarkerArray'
-    # The markers in the bag are the predictions, stamped with the newest pose of their window.
+    # The markers in the bag are the predictions' confirmed boxes (each held against the model's
+    # layout of the window before), stamped with the newest pose of their window.
     layouts = [m for m in read_messages(tmp_path / 'a.mcap', ['/p2r/layout'])]
     assert len(layouts) == len(first_layouts)
+    confirmation = Confirmation(make_confirm_settings(values()))
     for message, (tick, prediction) in zip(layouts, first_layouts, strict=True):
         parsed = layout_from_markers(message.decode())
+        shown = confirmation.confirm(prediction).ml
         assert message.log_time_ns == tick
-        assert [b.label for b in parsed.boxes] == [b.label for b in prediction.ml.boxes]
+        assert [b.label for b in parsed.boxes] == [b.label for b in shown.boxes]
         if parsed.boxes:
             assert tick - 34_000_000 < parsed.stamp_ns <= tick
 
@@ -98,7 +107,7 @@ def test_a_pose_file_gets_the_windows_its_bag_gets(recording, sample_30hz, shipp
                                 on_layout=lambda tick, p: from_file.append((tick, p)))
     bag_result, from_bag = run_collecting(recording, POSES, shipped_predictor, values(), progress=False)
     assert len(from_file) >= 2 * (SECONDS - 5) - 1 and result.layouts == len(from_file)
-    assert from_file == from_bag and result.last is from_file[-1][1]
+    assert from_file == from_bag and result.last == bag_result.last
     assert result.counters['accepted'] == 30 * SECONDS
     # Both fuse every window into the scene map through the same code: the same map, ids and all.
     assert len(result.map) >= 1 and result.counters['map_errors'] == 0
@@ -125,8 +134,9 @@ def windows_ending_at(recording, stamps_ns, predictor, settings):
 
 def test_replayed_bag_gives_the_live_node_the_offline_layouts(ros_context, executor, recording,
                                                              shipped_predictor):
-    # A low publish threshold, so that most windows of these 30 s have boxes to compare by.
-    live_settings = {**SETTINGS, 'num_samples': 0, 'score_threshold': 0.3}
+    # A low publish threshold, so that most windows of these 30 s have boxes to compare by, each
+    # window's shown as it came (a loaded machine's late tick changes the window before as well).
+    live_settings = {**SETTINGS, 'num_samples': 0, 'score_threshold': 0.3, 'confirm_windows': 0}
     _, offline = run_collecting(recording, POSES, shipped_predictor, values(**live_settings),
                                 progress=False)
     by_stamp = {p.ml.stamp_ns: p.ml for _, p in offline}
@@ -381,9 +391,10 @@ def test_a_silent_input_deletes_the_layouts_once_as_the_node_does(tmp_path, samp
         for k in frames:
             stamp = start + k * 33_333_333
             bag.write(POSES, pose_array(sample_30hz.joints[k], stamp, 'world'), stamp)
+    # Every box shown as given (no confirmation), so that only a stale input empties a layout.
     result = process_bag(path, POSES, shipped_predictor,
-                         values(stale_timeout_s=5.0, score_threshold=0.0), out_bag=tmp_path / 'out.mcap',
-                         progress=False)
+                         values(stale_timeout_s=5.0, score_threshold=0.0, confirm_windows=0),
+                         out_bag=tmp_path / 'out.mcap', progress=False)
     assert result.counters['stale_clears'] == 1 and result.counters['skipped_stale_input'] >= 1
     layouts = [(m.log_time_ns, m.decode())
                for m in read_messages(tmp_path / 'out.mcap', ['/' + LAYOUT_TOPIC])]

@@ -351,9 +351,10 @@ def test_layouts_are_deleted_when_the_input_goes_silent(ros_context, executor, s
                                                         sample_30hz):
     from visualization_msgs.msg import Marker
 
+    # The poses arrive in one burst, so one window runs: its boxes are shown as given.
     node = make_node(ros_context, executor, shipped_predictor, input_reliability='reliable',
                      input_depth=1000, min_window_s=2.0, inference_rate_hz=5.0, score_threshold=0.2,
-                     stale_timeout_s=1.0)
+                     stale_timeout_s=1.0, confirm_windows=0)
     pub, got = stream_and_listen(ros_context, executor, node)
     for m in frames(sample_30hz, 300):
         pub.publish(m)

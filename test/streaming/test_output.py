@@ -14,8 +14,11 @@ from p2r_ros.messages.markers import (
     scene_from_markers,
 )
 from p2r_ros.messages.topics import LAYOUT_TOPIC, SAMPLES_TOPIC, SCENE_TOPIC
+from p2r_ros.streaming.confirm import ConfirmSettings
 from p2r_ros.streaming.output import LayoutOutput, SceneOutput
 from p2r_ros.streaming.scene_map import MapSettings, SceneMap
+
+EVERY_BOX = ConfirmSettings(windows=0)  # the slot logic on its own: every box shown at once
 
 
 def _window(frame_id: str = 'odom', last_stamp_ns: int = 7_000_000_000) -> Trajectory:
@@ -43,7 +46,7 @@ def _deleted_ids(msg: MarkerArray, ns: str) -> list[int]:
 
 def test_each_prediction_replaces_the_last_slot_by_slot():
     sent = Recorder()
-    output = LayoutOutput(sent, MarkerStyle())
+    output = LayoutOutput(sent, MarkerStyle(), confirm=EVERY_BOX)
     output.publish(_prediction('chair', 'desk', 'lamp'), _window(), with_samples=True)
     output.publish(_prediction('bed'), _window(last_stamp_ns=8_000_000_000), with_samples=False)
     assert [topic for topic, _ in sent.sent] == [LAYOUT_TOPIC, SAMPLES_TOPIC, LAYOUT_TOPIC]
@@ -58,7 +61,7 @@ def test_each_prediction_replaces_the_last_slot_by_slot():
 
 def test_a_stale_input_clears_the_display_once():
     sent = Recorder()
-    output = LayoutOutput(sent, MarkerStyle(), output_frame='map')
+    output = LayoutOutput(sent, MarkerStyle(), output_frame='map', confirm=EVERY_BOX)
     assert not output.clear_stale()  # nothing shown yet: nothing sent
     assert sent.sent == []
     output.publish(_prediction('sofa', 'lamp'), _window(), with_samples=True)
@@ -74,13 +77,27 @@ def test_a_stale_input_clears_the_display_once():
 
 def test_style_and_frame_changes_apply_to_the_next_update():
     sent = Recorder()
-    output = LayoutOutput(sent, MarkerStyle())
+    output = LayoutOutput(sent, MarkerStyle(), confirm=EVERY_BOX)
     output.style = MarkerStyle(box_alpha=0.9)
     output.output_frame = 'base_link'
     output.publish(_prediction('chair'), _window(), with_samples=False)
     (_, msg), = sent.sent
     cube = next(m for m in msg.markers if m.ns == ML_BOX_NS)
     assert cube.color.a == np.float32(0.9) and cube.header.frame_id == 'base_link'
+
+
+def test_a_box_is_shown_once_the_window_before_gave_it_and_a_silence_starts_afresh():
+    sent = Recorder()
+    output = LayoutOutput(sent, MarkerStyle())  # the node's default: one window before
+    shown = [output.publish(_prediction(*labels), _window(last_stamp_ns=s * 1_000_000_000), False)
+             for labels, s in ((('chair', 'desk'), 7), (('chair', 'lamp'), 8), (('chair', 'lamp'), 9))]
+    assert [[b.label for b in p.ml.boxes] for p in shown] == [[], ['chair'], ['chair', 'lamp']]
+    assert [[b.label for b in layout_from_markers(m).boxes] for _, m in sent.sent] == \
+        [[], ['chair'], ['chair', 'lamp']]
+    assert output.confirmation.held_back == 3
+    output.clear_stale()  # the input went silent: the windows before say nothing of the next
+    again = output.publish(_prediction('chair', 'lamp'), _window(last_stamp_ns=10_000_000_000), False)
+    assert again.ml.boxes == ()
 
 
 def _standing_by(x: float, y: float, last_stamp_ns: int, frame_id: str = 'odom') -> Trajectory:
