@@ -8,6 +8,13 @@ gives boxes per clip and per minute of motion by activity, for the model and for
 (p2r_ros.training.seat_rule, whose boxes all count: it has no score threshold of its own), and the
 classes the model's phantoms take. Target: at most 0.2 phantom boxes per minute.
 
+A second table gives what p2r_node itself would publish: the short clips of each body joined into
+recordings (p2r_ros.training.joined_clips), and the long files as they are, each run through
+every window the node runs over it (10 s at start-up growing to 120 s, one a second; the node's
+parameter defaults), the boxes of every window's ML layout counted per minute of window, as the
+model gave them and as the node publishes them, confirmed by the windows before
+(p2r_ros.bags.window_phantoms).
+
     .venv/bin/python bench/phantoms.py [DIR] [--checkpoint NAME] [--threshold 0.5]
 
 DIR defaults to the clips bundled in examples/real_motion; ../shared/data/real_motion holds the
@@ -19,7 +26,12 @@ from pathlib import Path
 
 import torch
 
+from p2r_ros.bags.window_phantoms import count_window_phantoms
+from p2r_ros.core.trajectory import Trajectory
+from p2r_ros.inference.inputs import load_trajectory
 from p2r_ros.inference.predictor import Predictor
+from p2r_ros.streaming.params import defaults
+from p2r_ros.training.joined_clips import joined_recordings
 from p2r_ros.training.phantoms import ALL, count_phantoms
 from p2r_ros.training.seat_rule import SeatRule
 
@@ -37,7 +49,8 @@ def main() -> None:
     if not paths:
         parser.error(f'no .npz clips in {args.clips}')
     torch.set_num_threads(1)
-    model = count_phantoms(Predictor.load(args.checkpoint), paths, args.threshold)
+    predictor = Predictor.load(args.checkpoint)
+    model = count_phantoms(predictor, paths, args.threshold)
     rule = count_phantoms(SeatRule(), paths, threshold=0.0)
     print(f'{len(paths)} clips, {model.seconds[ALL] / 60:.1f} min, boxes published at objectness '
           f'{args.threshold:g}\n')
@@ -49,6 +62,33 @@ def main() -> None:
               f'| {cells[1]} |')
     print('\nclasses of the model\'s phantoms: '
           + (', '.join(f'{label} {count}' for label, count in model.classes.most_common()) or 'none'))
+    node_windows(predictor, paths, args.threshold)
+
+
+def node_windows(predictor: Predictor, paths: list[Path], threshold: float) -> None:
+    """The table of what the node's windows publish over the joined clips and the long files."""
+    joined = [Trajectory.from_array(r.joints, fps=r.fps)
+              for r in joined_recordings([p for p in paths if not p.name.startswith('long_')])]
+    groups = {'short clips joined, one body each': joined,
+              'long files': [load_trajectory(p) for p in paths if p.name.startswith('long_')]}
+    groups['all'] = groups['short clips joined, one body each'] + groups['long files']
+    values = {**defaults(), 'score_threshold': threshold}
+    print('\nThe node\'s windows (10 s to 120 s, one a second), boxes per minute of window:\n\n'
+          '| recordings | count | minutes | windows | model gave | published (confirmed) '
+          '| windows showing a box | rule gave | rule published |\n|---|---|---|---|---|---|---|---|---|')
+    classes = None
+    for group, trajs in groups.items():
+        if not trajs:
+            continue
+        model = count_window_phantoms(predictor, trajs, values)
+        rule = count_window_phantoms(SeatRule(), trajs, {**values, 'score_threshold': 0.0})
+        print(f'| {group} | {model.recordings} | {model.seconds / 60:.1f} | {model.windows} '
+              f'| {model.per_minute(published=False):.2f} | {model.per_minute():.2f} '
+              f'| {model.share_published:.2f} | {rule.per_minute(published=False):.2f} '
+              f'| {rule.per_minute():.2f} |', flush=True)
+        classes = model.classes
+    print('\nclasses of the model\'s published boxes in all windows: '
+          + (', '.join(f'{label} {count}' for label, count in classes.most_common()) or 'none'))
 
 
 if __name__ == '__main__':

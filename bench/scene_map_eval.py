@@ -7,7 +7,8 @@ values, so map settings can be tried again without inference),
 then the map is rebuilt from those windows with the MapSettings defaults and `--set NAME=VALUE`
 overrides. Per walk: the final map (its shown objects, and every object ranked by belief) against
 every object used (mAP@0.25, mAP@0.5, recall@0.25), the per-window ML layouts on average against
-the objects used within each window and against all, the best window's recall, duplicates,
+the objects used within each window (as the model gave them, and as published: their confirmed
+boxes) and against all, the best window's recall, duplicates,
 and per true object the id and belief the map held after each visit (id switches on revisits).
 Real clips (no furniture): the objects the map shows at the end, per clip and per minute. The
 demo trajectory: what the map shows at the end.
@@ -33,7 +34,14 @@ from p2r_ros.core.resources import share_path
 from p2r_ros.core.trajectory import Trajectory
 from p2r_ros.inference.inputs import load_trajectory
 from p2r_ros.inference.predictor import Predictor
-from p2r_ros.streaming.params import MAP_PARAMS, defaults, make_map_settings
+from p2r_ros.streaming.confirm import Confirmation, ConfirmSettings
+from p2r_ros.streaming.params import (
+    CONFIRM_PARAMS,
+    MAP_PARAMS,
+    defaults,
+    make_confirm_settings,
+    make_map_settings,
+)
 from p2r_ros.streaming.scene_map import MapSettings, SceneMap
 from p2r_ros.training.data import Sample, open_dataset
 from p2r_ros.training.scene_eval import Truth, duplicates, mean_score, score, visit_tracks
@@ -47,9 +55,10 @@ def recorded(name: str, traj: Trajectory, predictor: Predictor, values: dict,
     """The walk's windows and predictions, from the cache or predicted now (and cached).
 
     The cache file is named by a hash of the weights, their decoding and the node's values but its
-    map_* ones (the replay's), so a new model or window setting never reads another's windows.
+    map_* and confirm_* ones (the replay's: windows are recorded as the model gave them), so a new
+    model or window setting never reads another's windows.
     """
-    window_values = {k: v for k, v in values.items() if k not in MAP_PARAMS}  # the replay's, not the windows'
+    window_values = {k: v for k, v in values.items() if k not in MAP_PARAMS and k not in CONFIRM_PARAMS}
     key = json.dumps([predictor.meta.get('tensors_sha256'), dataclasses.asdict(predictor.decode_config),
                       window_values], sort_keys=True, default=str)
     path = cache / f'{name}_{hashlib.sha256(key.encode()).hexdigest()[:16]}.npz'
@@ -91,14 +100,17 @@ def _unpack(data: dict[str, np.ndarray], frame_id: str) -> list[RecordedWindow]:
 
 
 def walk_report(name: str, traj: Trajectory, windows: list[RecordedWindow], truth: Truth,
-                settings: MapSettings, fps: float) -> dict:
+                settings: MapSettings, fps: float, confirm: ConfirmSettings) -> dict:
     """One walk's figures (printed as a row by the caller), and its final map under 'scene'."""
-    against_used, against_all, snapshots = [], [], []
+    against_used, published_used, against_all, snapshots = [], [], [], []
+    confirmation = Confirmation(confirm)
     for scene, window in replay(traj, windows, settings):
         rows, labels, scores = window.prediction.ml.arrays()
+        shown = confirmation.confirm(window.prediction).ml.arrays()
         used = truth.used_within(window.first, window.end)
         if len(used):
             against_used.append(score(rows, labels, scores, truth.boxes[used], truth.labels[used]))
+            published_used.append(score(*shown, truth.boxes[used], truth.labels[used]))
         against_all.append(score(rows, labels, scores, truth.boxes, truth.labels))
         snapshots.append(snapshot(scene, window.end))
     boxes, labels, beliefs, _ = object_arrays(scene.shown())
@@ -110,6 +122,7 @@ def walk_report(name: str, traj: Trajectory, windows: list[RecordedWindow], trut
         'map_shown': score(boxes, labels, beliefs, truth.boxes, truth.labels),
         'map_all': score(every[0], every[1], every[2], truth.boxes, truth.labels),
         'window_used': mean_score(against_used), 'window_all': mean_score(against_all),
+        'published_used': mean_score(published_used),
         'best_window_recall': max(s.recall25 for s in against_all),
         'duplicates': duplicates(boxes, labels, truth),
         'revisited': len(revisited), 'visits': sum(len(t.after_visits) for t in tracks),
@@ -121,15 +134,18 @@ def print_walks(reports: list[dict]) -> None:
     """One markdown row per walk: the map beside the windows."""
     print('| walk | min | used objects | map shown / all objects | map mAP@0.25 / @0.5 | map recall@0.25 '
           '| map (all, by belief) mAP@0.25 | window mAP@0.25 / @0.5 vs used in it | window recall vs used '
+          '| published window mAP@0.25 / recall vs used '
           '| window mAP@0.25 vs all | window recall vs all: mean / best | duplicates | revisited objects '
           '(visits) | id switches |')
-    print('|' + '---|' * 14)
+    print('|' + '---|' * 15)
     for r in reports:
         m, a, wu, wa = r['map_shown'], r['map_all'], r['window_used'], r['window_all']
+        pu = r['published_used']
         print(f"| {r['name']} | {r['minutes']:.1f} | {r['truth']} | {m.detections} / {a.detections} "
               f"| {m.ap25:.3f} / {m.ap50:.3f} | {m.recall25:.2f} | {a.ap25:.3f} "
               f"| {wu.ap25:.3f} / {wu.ap50:.3f} "
-              f"| {wu.recall25:.2f} | {wa.ap25:.3f} | {wa.recall25:.2f} / {r['best_window_recall']:.2f} "
+              f"| {wu.recall25:.2f} | {pu.ap25:.3f} / {pu.recall25:.2f} | {wa.ap25:.3f} "
+              f"| {wa.recall25:.2f} / {r['best_window_recall']:.2f} "
               f"| {r['duplicates']} | {r['revisited']} ({r['visits']}) | {r['switches']} |", flush=True)
 
 
@@ -187,7 +203,8 @@ def main() -> None:
             traj = Trajectory.from_array(sample.joints, fps=sample.fps)
             name = f'{directory.name}/{index}'
             windows = recorded(name.replace('/', '_'), traj, predictor, values, args.cache)
-            reports.append(walk_report(name, traj, windows, Truth.of_sample(sample), settings, sample.fps))
+            reports.append(walk_report(name, traj, windows, Truth.of_sample(sample), settings, sample.fps,
+                                       make_confirm_settings(values)))
             if args.picture and len(reports) == 1:
                 draw(args.picture, sample, traj, windows[-1], reports[0]['scene'])
     if reports:

@@ -3,12 +3,16 @@
 Real motion capture of people walking, squatting, lying on the floor or reaching up touches no
 furniture, so every box the node would publish on it is a phantom: every box whose objectness
 passes the publish threshold, whatever its score (objectness times class probability). Each clip
-is one window, as `p2r predict clip.npz` sees it; counts go per activity (the clip's `activity`
+is one window, as Predictor.predict takes it (`p2r predict` refuses one under the node's 10 s, and
+runs a longer one as one window up to 120 s); counts go per activity (the clip's `activity`
 field) and overall, per clip and per minute of motion. The rate the model card reports and the
 tests hold to is boxes per minute over all clips (target: at most 0.2). Clips are also grouped by
 length: the node infers only on windows of at least its min_window_s (10 s), so a shorter clip is
 a window it never publishes for, and one the model, trained on windows of 10 s and more, sees
 stretched in time.
+
+What the node itself publishes, window after window over a recording, is counted by
+bags.window_phantoms, on the short clips joined into recordings (training.joined_clips).
 """
 
 from collections import Counter
@@ -70,3 +74,4 @@ def count_phantoms(predictor: object, paths: Iterable[Path], threshold: float = 
             count.seconds[group] += traj.duration_s
             count.boxes[group] += len(found)
     return count
+

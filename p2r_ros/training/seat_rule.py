@@ -7,11 +7,12 @@ real people sitting down this simple rule beats a P2R-Net trained on generated d
 learned model is only worth shipping where it beats the rule (docs/MODEL.md). The boxes are drawn
 as p2r_ros.model.seats draws the seats that decoding adds under a resting body.
 
-`SeatRule` has the Predictor's interface (predict, sample, predict_with_samples, warm_up, meta),
-so every tool that scores or streams a Predictor runs the rule unchanged. It is deterministic:
-each sampled layout is the one layout it has.
+`SeatRule` has the Predictor's interface (predict, sample, predict_with_samples, predict_many,
+warm_up, meta), so every tool that scores or streams a Predictor runs the rule unchanged. It is
+deterministic: each sampled layout is the one layout it has.
 """
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -93,6 +94,16 @@ class SeatRule:
                threshold: float | None = None) -> list[Layout]:
         """The layout, n times over."""
         return list(self.predict_with_samples(traj, n, seed, floor, threshold).samples)
+
+    def predict_many(self, trajs: Sequence[Trajectory], floors: Sequence[float | None] | None = None,
+                     samples: int = 0, seed: int = 0,
+                     threshold: float | None = None) -> list[Prediction]:
+        """Each window's prediction in turn (what offline processing and the node's stream call)."""
+        floors = [None] * len(trajs) if floors is None else list(floors)
+        if len(floors) != len(trajs):
+            raise ValueError(f'floors: expected one per window ({len(trajs)}), got {len(floors)}')
+        return [self.predict_with_samples(traj, samples, seed, floor, threshold)
+                for traj, floor in zip(trajs, floors, strict=True)]
 
     def _stays(self, joints: np.ndarray, mask: np.ndarray, times: np.ndarray, floor: float) -> list[Stay]:
         c = self.config

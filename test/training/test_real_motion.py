@@ -6,7 +6,11 @@ publish threshold) is a phantom. The target is at most 0.2 phantom boxes per min
 weights publish none on the five long files, the only ones as long as the node's shortest
 window, and 0.84 over all clips (without the free path's test of the feet: 0.17 and 2.10), so
 the test holds the long files to the target and all clips to their measured level, a guard
-against regressions until the target is met everywhere (docs/MODEL.md, "On real people"). The
+against regressions until the target is met everywhere (docs/MODEL.md, "On real people"). What the
+node itself publishes, every window it runs over the long files and over each body's short clips
+joined into one recording, is held to the target: 0.08 phantom boxes a minute of window once each
+box is confirmed by one of the two windows before (streaming.confirm), 0.28 as the windows give
+them. The
 Pose2Room demo trajectory (the paper's simulator) sits twice. The scene map of the long files,
 fed every window the node would run, shows nothing (docs/SCENE_MAP.md).
 """
@@ -17,10 +21,13 @@ from pathlib import Path
 import pytest
 
 from p2r_ros.bags.map_replay import record_windows, replay
+from p2r_ros.bags.window_phantoms import count_window_phantoms
 from p2r_ros.core.classes import SEAT_CLASSES
+from p2r_ros.core.trajectory import Trajectory
 from p2r_ros.inference.inputs import load_trajectory
 from p2r_ros.streaming.params import defaults, make_map_settings
 from p2r_ros.streaming.stream import StreamSettings
+from p2r_ros.training.joined_clips import joined_recordings
 from p2r_ros.training.phantoms import ALL, LONG, NODE_MIN_WINDOW_S, SHORT, count_phantoms
 from p2r_ros.training.seat_rule import SeatRule
 from p2r_ros.training.stops import read_stops
@@ -28,6 +35,7 @@ from p2r_ros.training.stops import read_stops
 CLIPS = sorted((Path(__file__).parents[2] / 'examples' / 'real_motion').glob('*.npz'))
 TARGET_PHANTOMS_PER_MINUTE = 0.2
 PHANTOM_GUARD_PER_MINUTE = 1.0  # the shipped weights: 0.84 (6 boxes; 7 would be 0.97)
+WINDOW_PHANTOM_GUARD_PER_MINUTE = 0.35  # the shipped weights' windows: 0.28 (59 boxes in 321)
 
 
 @pytest.fixture(scope='module')
@@ -50,6 +58,20 @@ def test_the_shipped_model_holds_its_phantom_rate(shipped_phantoms):
     assert shipped_phantoms.per_minute() <= PHANTOM_GUARD_PER_MINUTE, shipped_phantoms.classes
     # Short takes (1-8 s) are below the node's minimum window, where it never publishes.
     assert shipped_phantoms.per_minute(LONG) <= TARGET_PHANTOMS_PER_MINUTE
+
+
+def test_the_node_holds_its_phantom_rate_over_every_window_it_runs(shipped_predictor):
+    joined = [Trajectory.from_array(r.joints, fps=r.fps)
+              for r in joined_recordings([p for p in CLIPS if not p.name.startswith('long_')])]
+    recordings = joined + [load_trajectory(p) for p in CLIPS if p.name.startswith('long_')]
+    model = count_window_phantoms(shipped_predictor, recordings, defaults())
+    # 7 joined recordings of 10-14 s (the short ones: 15 windows) and the 5 long files (306).
+    assert (model.recordings, model.windows) == (12, 321)
+    assert model.per_minute() <= TARGET_PHANTOMS_PER_MINUTE, model.classes  # 0.08: 17 boxes
+    assert model.per_minute(published=False) <= WINDOW_PHANTOM_GUARD_PER_MINUTE
+    assert model.published < model.given / 2  # most phantoms last one window (17 of 59)
+    rule = count_window_phantoms(SeatRule(), recordings, {**defaults(), 'score_threshold': 0.0})
+    assert rule.per_minute() > 3 * TARGET_PHANTOMS_PER_MINUTE  # 0.91: a chair under every squat
 
 
 def test_the_seat_rule_does_report_phantoms_on_the_floor():

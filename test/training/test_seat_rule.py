@@ -100,3 +100,10 @@ def test_the_rule_serves_where_a_predictor_does():
     assert prediction.ml.boxes[0].size == pytest.approx((0.5, 0.5, 0.8))
     with pytest.raises(ValueError, match='expected a Trajectory'):
         rule.predict(np.zeros((5, 22, 3)))
+    # A batch of windows, as offline processing and the node's stream send them: each its own.
+    standing = trajectory(walk((0, 0), (2, 0), 3.0))
+    batch = rule.predict_many([trajectory(frames), standing], samples=2)
+    assert batch[0] == rule.predict_with_samples(trajectory(frames), n=2)
+    assert len(batch[0].ml) == 1 and batch[1].ml.boxes == () and batch[1].samples == (batch[1].ml,) * 2
+    with pytest.raises(ValueError, match='one per window'):
+        rule.predict_many([standing], floors=[0.0, 0.0])
