@@ -15,7 +15,7 @@ parameter defaults), the boxes of every window's ML layout counted per minute of
 model gave them and as the node publishes them, confirmed by the windows before
 (p2r_ros.bags.window_phantoms).
 
-    .venv/bin/python bench/phantoms.py [DIR] [--checkpoint NAME] [--threshold 0.5]
+    .venv/bin/python bench/phantoms.py [DIR] [--checkpoint NAME] [--threshold 0.5] [--confirm-windows 2]
 
 DIR defaults to the clips bundled in examples/real_motion; ../shared/data/real_motion holds the
 whole set they were taken from.
@@ -44,6 +44,8 @@ def main() -> None:
     parser.add_argument('--checkpoint', help='checkpoint (default: the shipped weights)')
     parser.add_argument('--threshold', type=float, default=0.5,
                         help='objectness a box needs to be published (default 0.5, the node\'s)')
+    parser.add_argument('--confirm-windows', type=int, default=defaults()['confirm_windows'],
+                        help="the node's confirm_windows for the published boxes (default: the node's)")
     args = parser.parse_args()
     paths = sorted(args.clips.glob('*.npz'))
     if not paths:
@@ -62,17 +64,17 @@ def main() -> None:
               f'| {cells[1]} |')
     print('\nclasses of the model\'s phantoms: '
           + (', '.join(f'{label} {count}' for label, count in model.classes.most_common()) or 'none'))
-    node_windows(predictor, paths, args.threshold)
+    node_windows(predictor, paths, {**defaults(), 'score_threshold': args.threshold,
+                                    'confirm_windows': args.confirm_windows})
 
 
-def node_windows(predictor: Predictor, paths: list[Path], threshold: float) -> None:
+def node_windows(predictor: Predictor, paths: list[Path], values: dict) -> None:
     """The table of what the node's windows publish over the joined clips and the long files."""
     joined = [Trajectory.from_array(r.joints, fps=r.fps)
               for r in joined_recordings([p for p in paths if not p.name.startswith('long_')])]
     groups = {'short clips joined, one body each': joined,
               'long files': [load_trajectory(p) for p in paths if p.name.startswith('long_')]}
     groups['all'] = groups['short clips joined, one body each'] + groups['long files']
-    values = {**defaults(), 'score_threshold': threshold}
     print('\nThe node\'s windows (10 s to 120 s, one a second), boxes per minute of window:\n\n'
           '| recordings | count | minutes | windows | model gave | published (confirmed) '
           '| windows showing a box | rule gave | rule published |\n|---|---|---|---|---|---|---|---|---|')

@@ -184,6 +184,8 @@ def main() -> None:
                         help='where the walks\' windows and predictions are kept between runs')
     parser.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
                         help='a MapSettings field for the replay, e.g. miss=0.3 (repeatable)')
+    parser.add_argument('--confirm-windows', type=int, help="confirm_windows for the published windows' "
+                        "figures (default: the node's)")
     parser.add_argument('--beliefs', action='store_true', help='print the belief after each visit')
     parser.add_argument('--real', type=Path, help='a directory of furniture-free real clips (.npz)')
     parser.add_argument('--demo', action='store_true', help='the Pose2Room demo trajectory')
@@ -191,6 +193,8 @@ def main() -> None:
                         help="a PNG of the first walk's final map beside its last window's layout")
     args = parser.parse_args()
     values = defaults()
+    if args.confirm_windows is not None:
+        values['confirm_windows'] = args.confirm_windows
     overrides = {k: float(v) for k, v in (item.split('=', 1) for item in args.set)}
     settings = dataclasses.replace(make_map_settings(values), **overrides)
     predictor = Predictor.load(args.checkpoint)
