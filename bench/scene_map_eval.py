@@ -106,7 +106,8 @@ def walk_report(name: str, traj: Trajectory, windows: list[RecordedWindow], trut
     confirmation = Confirmation(confirm)
     for scene, window in replay(traj, windows, settings):
         rows, labels, scores = window.prediction.ml.arrays()
-        shown = confirmation.confirm(window.prediction).ml.arrays()
+        span = int(traj.timestamps_ns[window.first]), int(traj.timestamps_ns[window.end - 1])
+        shown = confirmation.confirm(window.prediction, *span).ml.arrays()
         used = truth.used_within(window.first, window.end)
         if len(used):
             against_used.append(score(rows, labels, scores, truth.boxes[used], truth.labels[used]))

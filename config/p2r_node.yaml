@@ -60,16 +60,14 @@ p2r_node:
     # fixed; torch CPU threads for inference
     threads: 1
     # a box is published on p2r/layout once one of this many windows before gave one of its class nearby
-    # (0 = every box as the model gives it): a box of one window alone is mostly the newest second read as
-    # a use (2: 0.31 -> 0.10 phantom boxes a minute of window on the furniture-free real motion, for one
-    # tick of delay; docs/NODE.md)
+    # (0 = every box as the model gives it), of those that share poses with it (a window started afresh
+    # starts afresh): a box of one window alone is mostly the newest second read as a use (2: 0.31 -> 0.10
+    # phantom boxes a minute of window on the furniture-free real motion, for one tick of delay;
+    # docs/NODE.md)
     confirm_windows: 2
     # how close the earlier window's box of the class must be, centre to centre on the floor (as
     # map_match_distance_m)
     confirm_distance_m: 0.5
-    # the earlier windows must have ended at most this long before, so a pause in the input starts
-    # confirmation afresh (above confirm_windows / inference_rate_hz)
-    confirm_within_s: 5.0
     # frame_id of the markers; empty = the input frame
     output_frame: ''
     # opacity of maximum-likelihood boxes

@@ -52,11 +52,12 @@ def count_window_phantoms(predictor: Predictor, recordings: Iterable[Trajectory]
     for traj in recordings:
         windows, _ = record_windows(traj, predictor, values)
         confirmation = Confirmation(make_confirm_settings(values))  # the node's, one per recording
-        times = traj.times_s
+        times, stamps = traj.times_s, traj.timestamps_ns
         count.recordings += 1
         count.seconds += traj.duration_s
         for window in windows:
-            shown = confirmation.confirm(window.prediction).ml.boxes
+            span = int(stamps[window.first]), int(stamps[window.end - 1])
+            shown = confirmation.confirm(window.prediction, *span).ml.boxes
             count.windows += 1
             count.window_seconds += float(times[window.end - 1] - times[window.first])
             count.given += len(window.prediction.ml)

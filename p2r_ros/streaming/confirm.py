@@ -10,8 +10,9 @@ one tick of delay and keeps these flickers off p2r/layout; asking one of two rat
 before keeps a used object through a window that missed it (docs/NODE.md has the measured trade).
 
 The windows compared are the model's own layouts, before this test: a confirmed box never needs
-its own earlier publication. A window counts only if it ended at most `within_s` before the new
-one and in the same frame, so a pause in the input or a new frame starts confirmation afresh.
+its own earlier publication. A window counts only if it shares poses with the new one (it ended
+after the new one began) and is in the same frame, so a window started afresh (after a pause in
+the input, a time jump or a new frame) starts confirmation afresh too, at any inference rate.
 The sampled layouts' boxes pass the same test against the earlier maximum-likelihood layouts.
 """
 
@@ -22,8 +23,6 @@ import numpy as np
 
 from p2r_ros.core.layout import Layout, Prediction
 
-_NS_PER_S = 1_000_000_000
-
 
 @dataclass(frozen=True)
 class ConfirmSettings:
@@ -31,23 +30,20 @@ class ConfirmSettings:
 
     windows: int = 2          # one of this many windows before must hold it; 0: every box as given
     distance_m: float = 0.5   # the same class with its centre this close on the floor
-    within_s: float = 5.0     # the earlier windows ended at most this long before the new one
 
     def __post_init__(self) -> None:
         if isinstance(self.windows, bool) or not isinstance(self.windows, int) or self.windows < 0:
             raise ValueError(f'confirm windows must be a non-negative integer, got {self.windows!r}')
-        for name in ('distance_m', 'within_s'):
-            value = getattr(self, name)
-            if not np.isfinite(value) or value < 0:
-                raise ValueError(f'confirm {name} must be a finite number >= 0, got {value!r}')
+        if not np.isfinite(self.distance_m) or self.distance_m < 0:
+            raise ValueError(f'confirm distance_m must be a finite number >= 0, got {self.distance_m!r}')
 
 
 @dataclass(frozen=True)
 class _Seen:
-    """One earlier window's ML layout: its frame, stamp, box centres on the floor and classes."""
+    """One earlier window's ML layout: its frame, newest pose, box centres on the floor, classes."""
 
     frame_id: str
-    stamp_ns: int
+    last_ns: int
     xy: np.ndarray      # (N, 2)
     labels: np.ndarray  # (N,)
 
@@ -67,11 +63,13 @@ class Confirmation:
         """Forget the earlier windows (the input went stale or the window was reset)."""
         self._seen.clear()
 
-    def confirm(self, prediction: Prediction) -> Prediction:
-        """The prediction with only its confirmed boxes; then the window is remembered as it came."""
+    def confirm(self, prediction: Prediction, first_ns: int, last_ns: int) -> Prediction:
+        """The prediction of the window of poses stamped first_ns to last_ns, with only its
+        confirmed boxes; then the window is remembered as it came.
+        """
         settings, ml = self.settings, prediction.ml
-        earlier = [seen for seen in list(self._seen)[-settings.windows:] if seen.frame_id == ml.frame_id
-                   and 0 <= ml.stamp_ns - seen.stamp_ns <= round(settings.within_s * _NS_PER_S)]
+        earlier = [seen for seen in list(self._seen)[-settings.windows:]
+                   if seen.frame_id == ml.frame_id and first_ns <= seen.last_ns <= last_ns]
         if settings.windows:
             shown = Prediction(ml=self._kept(ml, earlier),
                                samples=tuple(self._kept(s, earlier) for s in prediction.samples))
@@ -79,7 +77,7 @@ class Confirmation:
         else:
             shown = prediction
         rows, labels, _ = ml.arrays()
-        self._seen.append(_Seen(ml.frame_id, ml.stamp_ns, rows[:, :2], labels))
+        self._seen.append(_Seen(ml.frame_id, last_ns, rows[:, :2], labels))
         while len(self._seen) > max(settings.windows, 1):
             self._seen.popleft()
         return shown

@@ -60,7 +60,8 @@ class LayoutOutput:
         and at the stamp of its newest pose, so that consumers line the boxes up with the poses
         they came from. Returns what is shown.
         """
-        prediction = self.confirmation.confirm(prediction)
+        stamps = window.timestamps_ns
+        prediction = self.confirmation.confirm(prediction, int(stamps[0]), int(stamps[-1]))
         frame = self.output_frame or window.frame_id
         stamp = int(window.timestamps_ns[-1])
         self.send(LAYOUT_TOPIC, serialize_markers(

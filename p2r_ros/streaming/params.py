@@ -101,15 +101,13 @@ PARAMS: tuple[Param, ...] = (
     # Output.
     Param('confirm_windows', _default(ConfirmSettings, 'windows'),
           'a box is published on p2r/layout once one of this many windows before gave one of its '
-          'class nearby (0 = every box as the model gives it): a box of one window alone is mostly '
-          'the newest second read as a use (2: 0.31 -> 0.10 phantom boxes a minute of window on the '
+          'class nearby (0 = every box as the model gives it), of those that share poses with it (a '
+          'window started afresh starts afresh): a box of one window alone is mostly the newest '
+          'second read as a use (2: 0.31 -> 0.10 phantom boxes a minute of window on the '
           'furniture-free real motion, for one tick of delay; docs/NODE.md)', low=0, high=100),
     Param('confirm_distance_m', _default(ConfirmSettings, 'distance_m'),
           "how close the earlier window's box of the class must be, centre to centre on the floor "
           '(as map_match_distance_m)', low=0.0, high=10.0),
-    Param('confirm_within_s', _default(ConfirmSettings, 'within_s'),
-          'the earlier windows must have ended at most this long before, so a pause in the input '
-          'starts confirmation afresh (above confirm_windows / inference_rate_hz)', low=0.0, high=3600.0),
     Param('output_frame', '', 'frame_id of the markers; empty = the input frame'),
     Param('box_alpha', _default(MarkerStyle, 'box_alpha'),
           'opacity of maximum-likelihood boxes', low=0.0, high=1.0),

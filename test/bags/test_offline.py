@@ -28,8 +28,7 @@ from p2r_ros.messages.topics import GROUND_TRUTH_TOPIC, LAYOUT_TOPIC, SCENE_TOPI
 from p2r_ros.messages.topics import RECORDED_POSES_TOPIC as POSES
 from p2r_ros.ros.node import P2RNode
 from p2r_ros.ros.replay import Replayer
-from p2r_ros.streaming.confirm import Confirmation
-from p2r_ros.streaming.params import defaults, make_confirm_settings, make_settings, make_source, make_window
+from p2r_ros.streaming.params import defaults, make_settings, make_source, make_window
 from p2r_ros.streaming.scene_map import SceneMap
 from p2r_ros.streaming.stream import Job, LayoutStream, run_job
 
@@ -82,16 +81,19 @@ def test_offline_processing_is_deterministic_and_copies_the_recording(tmp_path, 
     assert [(m.topic, m.log_time_ns, m.raw) for m in read_messages(tmp_path / 'a.mcap', [
         POSES, GROUND_TRUTH_TOPIC])] == copied  # the recording is copied byte for byte
     assert bag_topics(tmp_path / 'a.mcap')['/p2r/layout'] == 'visualization_msgs/msg/MarkerArray'
-    # The markers in the bag are the predictions' confirmed boxes (each held against the model's
-    # layout of the window before), stamped with the newest pose of their window.
+    # The markers in the bag are the predictions' confirmed boxes (each kept where one of the two
+    # windows before, as the model gave them, had its class within 0.5 m), stamped with the newest
+    # pose of their window.
     layouts = [m for m in read_messages(tmp_path / 'a.mcap', ['/p2r/layout'])]
     assert len(layouts) == len(first_layouts)
-    confirmation = Confirmation(make_confirm_settings(values()))
-    for message, (tick, prediction) in zip(layouts, first_layouts, strict=True):
+    predictions = [p for _, p in first_layouts]
+    for i, (message, (tick, prediction)) in enumerate(zip(layouts, first_layouts, strict=True)):
         parsed = layout_from_markers(message.decode())
-        shown = confirmation.confirm(prediction).ml
+        confirmed = [b for b in prediction.ml.boxes if any(
+            e.label == b.label and np.hypot(e.center[0] - b.center[0], e.center[1] - b.center[1]) <= 0.5
+            for earlier in predictions[max(i - 2, 0):i] for e in earlier.ml.boxes)]
         assert message.log_time_ns == tick
-        assert [b.label for b in parsed.boxes] == [b.label for b in shown.boxes]
+        assert [b.label for b in parsed.boxes] == [b.label for b in confirmed]
         if parsed.boxes:
             assert tick - 34_000_000 < parsed.stamp_ns <= tick
 
