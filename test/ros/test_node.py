@@ -55,8 +55,10 @@ def frames(sample, count, first=0):
 
 def test_streamed_sequence_gives_the_predictors_layouts(ros_context, executor, shipped_predictor,
                                                         sample_30hz):
+    # Every box of a window shown as the model gives it: each layout is compared with the
+    # predictor's on that window alone (confirmation has tests of its own).
     settings = dict(input_reliability='reliable', input_depth=5000, window_s=20.0, min_window_s=8.0,
-                    inference_rate_hz=4.0, min_new_frames=30)
+                    inference_rate_hz=4.0, min_new_frames=30, confirm_windows=0)
     node = make_node(ros_context, executor, shipped_predictor, **settings)
     pub, got = stream_and_listen(ros_context, executor, node)
     messages = frames(sample_30hz, min(len(sample_30hz.joints), 30 * 40))
@@ -101,6 +103,7 @@ def test_streamed_sequence_gives_the_predictors_layouts(ros_context, executor, s
     assert compared >= 2, 'the shipped model found boxes in fewer than two windows'
     counts = node.counters()
     assert counts['inferences'] >= 4 and counts['inference_errors'] == 0
+    assert counts['unconfirmed_boxes'] == 0
     # The worker thread's CPU time of the last run is real and within its wall time.
     assert 0.0 < node.last_cpu_s <= node.last_latency_s + 1e-3
     node.destroy_node()
@@ -214,6 +217,11 @@ def test_parameters_are_validated_and_applied_live(ros_context, executor, shippe
     assert node.timer.timer_period_ns == 250_000_000
     assert _set(executor, client, 'box_alpha', 0.9, ParameterType.PARAMETER_DOUBLE).successful
     assert node.output.style.box_alpha == 0.9
+    assert node.output.confirmation.settings.windows == 2
+    assert _set(executor, client, 'confirm_windows', 0, ParameterType.PARAMETER_INTEGER).successful
+    assert node.output.confirmation.settings.windows == 0
+    result = _set(executor, client, 'confirm_distance_m', -1.0, ParameterType.PARAMETER_DOUBLE)
+    assert not result.successful and node.output.confirmation.settings.distance_m == 0.5
     result = _set(executor, client, 'model_path', '/tmp/other', ParameterType.PARAMETER_STRING)
     assert not result.successful and 'read-only' in result.reason
     result = _set(executor, client, 'input_reliability', 'reliable', ParameterType.PARAMETER_STRING)
