@@ -183,7 +183,8 @@ def _run_pipeline(args: argparse.Namespace, source: Path, traj: 'Trajectory | No
         print(f'{source.name} spans {traj.duration_s:.0f} s, more than one {values["window_s"]:g} s '
               f'window: it runs as p2r_node runs it, a window every '
               f'{1 / values["inference_rate_hz"]:g} s of recording time; --out gets the last '
-              f"window's layout and the scene map of all windows", flush=True)
+              f"window's layout as published (its confirmed boxes) and the scene map of all windows",
+              flush=True)
         result = process_trajectory(traj, predictor, values, progress=not args.quiet, batch=batch)
         what = f'{result.counters["received"]} frames'
     counts = result.counters
@@ -446,7 +447,7 @@ def build_parser() -> argparse.ArgumentParser:
     pr.add_argument('input', help='.npy, .npz, .bvh or .mvnx recording, or a rosbag2 bag (directory, '
                                   '.mcap, .db3)')
     pr.add_argument('--out', help='output JSON (for a bag or a long file: the layout of its last '
-                                  'window)')
+                                  'window as p2r_node publishes it, its confirmed boxes)')
     pr.add_argument('--topic', default='/skeleton/poses',
                     help='bag: the pose topic (default /skeleton/poses)')
     pr.add_argument('--out-bag', help='bag: write its topics plus the layout markers to this bag '
