@@ -60,6 +60,8 @@ def test_a_replayed_recording_builds_a_map_that_is_saved_cleared_and_reloaded(
     assert spin_until(executor, lambda: replayer.publishers_by_topic[POSES].get_subscription_count()
                       and node.scene_pub.get_subscription_count())
     play_through(executor, replayer, timeout_s=60.0)
+    # The last tick's inference may still be running: the map is compared once it is done.
+    assert spin_until(executor, lambda: node._running is None or node._running.done())
     counts = node.counters()
     assert counts['inferences'] >= 10 and counts['map_objects'] >= 1, counts
     assert counts['map_saves'] >= 1 and counts['map_errors'] == counts['map_save_errors'] == 0
@@ -70,7 +72,8 @@ def test_a_replayed_recording_builds_a_map_that_is_saved_cleared_and_reloaded(
         for object_id, (label, _) in _in_message(msg).items():
             assert labels.setdefault(object_id, label) == label
     scene = node.scene_output.scene
-    assert _in_message(scenes[-1]) == _shown(scene) and _shown(scene)
+    # The last message on p2r/scene is the map (once the executor has delivered it).
+    assert spin_until(executor, lambda: _in_message(scenes[-1]) == _shown(scene)) and _shown(scene)
     # Saved after every change: the file is the map, ids, beliefs, stamps and all.
     assert SceneMap.load(map_file).to_dict() == scene.to_dict()
     saved = _call(executor, replayer, 'save_map')
@@ -85,7 +88,7 @@ def test_a_replayed_recording_builds_a_map_that_is_saved_cleared_and_reloaded(
     latched: list[MarkerArray] = []
     late.create_subscription(MarkerArray, SCENE_TOPIC, latched.append, LATCHED)
     assert spin_until(executor, lambda: latched)
-    assert _in_message(latched[-1]) == _in_message(scenes[-1])
+    assert _in_message(latched[-1]) == _shown(SceneMap.from_dict(before)) == _in_message(scenes[-1])
     cleared = _call(executor, late, 'clear_map')
     assert cleared.success and cleared.message == f'cleared {len(before["objects"])} objects'
     assert spin_until(executor, lambda: len(latched) >= 2)
