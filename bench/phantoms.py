@@ -91,6 +91,14 @@ def node_windows(predictor: Predictor, paths: list[Path], values: dict) -> None:
         classes = model.classes
     print('\nclasses of the model\'s published boxes in all windows: '
           + (', '.join(f'{label} {count}' for label, count in classes.most_common()) or 'none'))
+    # A recording of 10-120 s is one window to `p2r predict`: the whole of each joined one.
+    whole = [t for t in joined if t.duration_s >= values['min_window_s']]
+    minutes = sum(t.duration_s for t in whole) / 60.0
+    cells = [sum(len(who.predict(t, threshold=limit).boxes) for t in whole) / max(minutes, 1e-9)
+             for who, limit in ((predictor, values['score_threshold']), (SeatRule(), 0.0))]
+    print(f'\nthe {len(whole)} joined recordings of {values["min_window_s"]:g} s or more, each one window '
+          f'(as p2r predict takes them; {minutes:.1f} min): model {cells[0]:.2f} boxes a minute, '
+          f'rule {cells[1]:.2f}')
 
 
 if __name__ == '__main__':
