@@ -138,6 +138,16 @@ def distance_to_boxes(points: np.ndarray, boxes: np.ndarray) -> np.ndarray:
     return np.linalg.norm(outside, axis=-1)
 
 
+def floor_distances(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(N, M) distances on the floor between the xy of a (N, >= 2) and b (M, >= 2), box rows or
+    points: the values of np.linalg.norm over their xy differences, one plane per coordinate (a
+    reduction over a last axis of two costs three times as much, on every window of a stream).
+    """
+    dx = a[:, 0, None] - b[None, :, 0]
+    dy = a[:, 1, None] - b[None, :, 1]
+    return np.sqrt(dx * dx + dy * dy)
+
+
 def footprint_distances(points: np.ndarray, boxes: np.ndarray) -> np.ndarray:
     """Horizontal distance from xy points to each box's (N, 7) footprint, 0 inside it: (N,) for
     one point (x, y[, z]), (P, N) for points (P, 2 or 3); heights play no part.

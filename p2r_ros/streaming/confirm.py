@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from p2r_ros.core.geometry import floor_distances
 from p2r_ros.core.layout import Layout, Prediction
 
 
@@ -87,7 +88,7 @@ class Confirmation:
         rows, labels, _ = layout.arrays()
         keep = np.zeros(len(rows), bool)
         for seen in earlier:
-            near = np.hypot(rows[:, None, 0] - seen.xy[None, :, 0], rows[:, None, 1] - seen.xy[None, :, 1])
-            keep |= ((labels[:, None] == seen.labels[None]) & (near <= self.settings.distance_m)).any(axis=1)
+            near = floor_distances(rows, seen.xy) <= self.settings.distance_m
+            keep |= ((labels[:, None] == seen.labels[None]) & near).any(axis=1)
         return Layout(tuple(b for b, k in zip(layout.boxes, keep.tolist(), strict=True) if k),
                       layout.frame_id, layout.stamp_ns)

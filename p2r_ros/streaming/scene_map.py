@@ -37,7 +37,7 @@ import numpy as np
 
 from p2r_ros.core.classes import CLASSES, class_index
 from p2r_ros.core.files import atomic_output, read_versioned_json
-from p2r_ros.core.geometry import pair_iou, wrap_angle, wrap_yaw
+from p2r_ros.core.geometry import floor_distances, pair_iou, wrap_angle, wrap_yaw
 from p2r_ros.core.layout import Box, Layout, Prediction
 from p2r_ros.core.skeleton import JOINT_INDEX, UPRIGHT_PELVIS_HEIGHT
 from p2r_ros.core.trajectory import Trajectory
@@ -328,16 +328,6 @@ def _reachable(points: np.ndarray, rows: np.ndarray, reach_m: float) -> np.ndarr
     return np.flatnonzero((gap * gap).sum(axis=1) <= radius * radius)
 
 
-def _floor_distances(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(N, M) distances on the floor between the centres of boxes a (N, 7) and b (M, 7): the values
-    of np.linalg.norm over their xy differences, one plane per coordinate (a reduction over a last
-    axis of two costs three times as much).
-    """
-    dx = a[:, 0, None] - b[None, :, 0]
-    dy = a[:, 1, None] - b[None, :, 1]
-    return np.sqrt(dx * dx + dy * dy)
-
-
 def _pooled(samples: tuple[Layout, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The boxes of all sampled layouts as one (K, 7) array, with their class ids and the index of
     the sample each came from: Layout.arrays' rows in one flat pass over a window's some 80 boxes,
@@ -538,7 +528,7 @@ class SceneMap:
         if not len(rows) or not len(known):
             empty = np.zeros(0, np.int64)
             return empty, empty, np.zeros(0), np.zeros(0)
-        distance = _floor_distances(rows, known)
+        distance = floor_distances(rows, known)
         reach = np.hypot(rows[:, 3], rows[:, 4])[:, None] / 2 + np.hypot(known[:, 3], known[:, 4])[None] / 2
         near = distance <= self.settings.match_distance_m
         i, j = np.nonzero((labels[:, None] == known_labels[None]) & (near | (distance < reach)))

@@ -13,6 +13,7 @@ from p2r_ros.core.geometry import (
     boxes_near_points,
     check_iou_threshold,
     distance_to_boxes,
+    floor_distances,
     footprint_distances,
     nms,
     pair_iou,
@@ -321,6 +322,14 @@ def test_hull_extents_in_closed_form_equal_the_corners_min_and_max():
     low, high = _extents(boxes)
     np.testing.assert_allclose(low, corners.min(axis=1).T, rtol=0, atol=1e-12)
     np.testing.assert_allclose(high, corners.max(axis=1).T, rtol=0, atol=1e-12)
+
+
+def test_floor_distances_take_the_xy_of_box_rows_and_points_alike():
+    rows = np.array([[0.0, 0.0, 5.0, 1.0, 1.0, 1.0, 0.3], [3.0, 4.0, 0.0, 2.0, 2.0, 2.0, 0.0]])
+    points = np.array([[3.0, 0.0], [0.0, 4.0]])
+    np.testing.assert_allclose(floor_distances(rows, points), [[3.0, 4.0], [4.0, 3.0]])
+    np.testing.assert_allclose(floor_distances(rows, rows), [[0.0, 5.0], [5.0, 0.0]])
+    assert floor_distances(rows, points[:0]).shape == (2, 0)
 
 
 def test_footprint_distances_ignore_height_and_follow_the_yaw():
