@@ -26,7 +26,7 @@ from pathlib import Path
 
 import torch
 
-from p2r_ros.bags.window_phantoms import count_window_phantoms
+from p2r_ros.bags.window_phantoms import WindowPhantoms, count_window_phantoms
 from p2r_ros.core.trajectory import Trajectory
 from p2r_ros.inference.inputs import load_trajectory
 from p2r_ros.inference.predictor import Predictor
@@ -74,21 +74,19 @@ def node_windows(predictor: Predictor, paths: list[Path], values: dict) -> None:
               for r in joined_recordings([p for p in paths if not p.name.startswith('long_')])]
     groups = {'short clips joined, one body each': joined,
               'long files': [load_trajectory(p) for p in paths if p.name.startswith('long_')]}
-    groups['all'] = groups['short clips joined, one body each'] + groups['long files']
     print('\nThe node\'s windows (10 s to 120 s, one a second), boxes per minute of window:\n\n'
           '| recordings | count | minutes | windows | model gave | published (confirmed) '
           '| windows showing a box | rule gave | rule published |\n|---|---|---|---|---|---|---|---|---|')
-    classes = None
-    for group, trajs in groups.items():
-        if not trajs:
-            continue
-        model = count_window_phantoms(predictor, trajs, values)
-        rule = count_window_phantoms(SeatRule(), trajs, {**values, 'score_threshold': 0.0})
+    counts = {group: (count_window_phantoms(predictor, trajs, values),
+                      count_window_phantoms(SeatRule(), trajs, {**values, 'score_threshold': 0.0}))
+              for group, trajs in groups.items() if trajs}
+    counts['all'] = tuple(sum(c, start=WindowPhantoms()) for c in zip(*counts.values(), strict=True))
+    for group, (model, rule) in counts.items():
         print(f'| {group} | {model.recordings} | {model.seconds / 60:.1f} | {model.windows} '
               f'| {model.per_minute(published=False):.2f} | {model.per_minute():.2f} '
               f'| {model.share_published:.2f} | {rule.per_minute(published=False):.2f} '
               f'| {rule.per_minute():.2f} |', flush=True)
-        classes = model.classes
+    classes = counts['all'][0].classes
     print('\nclasses of the model\'s published boxes in all windows: '
           + (', '.join(f'{label} {count}' for label, count in classes.most_common()) or 'none'))
     # A recording of 10-120 s is one window to `p2r predict`: the whole of each joined one.

@@ -10,7 +10,7 @@ of window (a window of 30 s with one box: 2 a minute), so they read as the clip 
 
 from collections import Counter
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 from p2r_ros.bags.map_replay import record_windows
 from p2r_ros.core.trajectory import Trajectory
@@ -35,6 +35,10 @@ class WindowPhantoms:
     def per_minute(self, published: bool = True) -> float:
         """Boxes published (or given) per minute of window: each window counts as a clip of its span."""
         return (self.published if published else self.given) / max(self.window_seconds / 60.0, 1e-9)
+
+    def __add__(self, other: 'WindowPhantoms') -> 'WindowPhantoms':
+        """The counts of both sets of recordings together."""
+        return WindowPhantoms(*(getattr(self, f.name) + getattr(other, f.name) for f in fields(self)))
 
     @property
     def share_published(self) -> float:

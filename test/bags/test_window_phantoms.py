@@ -35,6 +35,9 @@ def test_every_window_counts_its_boxes_as_given_and_as_published(recording, ship
     assert count.per_minute() == pytest.approx(count.published / (count.window_seconds / 60))
     assert count.per_minute(published=False) >= count.per_minute()
     assert count.share_published == pytest.approx(count.windows_published / count.windows)
+    # Counts of two sets of recordings add up to the count of both.
+    one = count_window_phantoms(shipped_predictor, [recording], values)
+    assert one + one == count and one.windows == len(windows)
     # Without confirmation every box given is published.
     every = count_window_phantoms(shipped_predictor, [recording], {**values, 'confirm_windows': 0})
     assert every.published == every.given == sum(map(len, given))
