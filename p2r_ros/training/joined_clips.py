@@ -23,6 +23,7 @@ from p2r_ros.core.skeleton import BONES, JOINT_INDEX, PARENTS, ROOT, bone_length
 from p2r_ros.model.seats import lying_frames
 
 FADE_S = 0.5             # the cross-fade between two clips
+LYING_END_S = 0.5        # a clip ends lying when most frames of its last this long lie
 BODY_TOLERANCE_M = 0.01  # clips whose median bone lengths all agree this closely are one body
 _LEFT_HIP, _RIGHT_HIP = JOINT_INDEX['left_hip'], JOINT_INDEX['right_hip']
 _BONE_OF_CHILD = {child: k for k, (_, child) in enumerate(BONES)}
@@ -111,8 +112,8 @@ def join_clips(clips: Sequence[np.ndarray], fps: float,
 
 
 def _ends_lying(joints: np.ndarray, fps: float) -> bool:
-    """Whether the clip's last half second lies (its trunk far from upright in most frames)."""
-    return bool(lying_frames(joints[-max(round(FADE_S * fps), 1):]).mean() > 0.5)
+    """Whether the clip's last LYING_END_S lie (the trunk far from upright in most frames)."""
+    return bool(lying_frames(joints[-max(round(LYING_END_S * fps), 1):]).mean() > 0.5)
 
 
 def _bodies(lengths: list[np.ndarray]) -> list[list[int]]:
