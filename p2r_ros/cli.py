@@ -408,14 +408,15 @@ def build_parser() -> argparse.ArgumentParser:
 
     ev = commands.add_parser(
         'evaluate', help="score a checkpoint on a split: the paper's tables",
-        description='Per-class AP@0.5, mAP@0.5 and @0.25 of the maximum-likelihood layout, MMD'
-                    ' and TMD over sampled hypotheses; writes JSON and markdown.')
+        description='Per-class AP@0.5, mAP@0.5 and @0.25 of the maximum-likelihood layout with'
+                    ' their 90 % bootstrap intervals (test sequences drawn by room), MMD and TMD'
+                    ' over sampled hypotheses; writes JSON and markdown.')
     ev.add_argument('--checkpoint', required=True, help='checkpoint NAME(.json|.safetensors)')
     ev.add_argument('--data', required=True, help='dataset directory')
     ev.add_argument('--split', default='s1', choices=('s1', 's2'), help='split level (test part)')
     ev.add_argument('--out', help='output stem: writes OUT.json and OUT.md')
     ev.add_argument('--hypotheses', type=int, default=10, help='sampled layouts for MMD and TMD')
-    ev.add_argument('--seed', type=int, default=0, help='seed of the sampled layouts')
+    ev.add_argument('--seed', type=int, default=0, help='seed of the sampled layouts and the intervals')
     ev.add_argument('--limit', type=int, help='evaluate at most this many sequences')
     ev.add_argument('--quiet', action='store_true', help='no progress bars')
     ev.set_defaults(run=_evaluate)

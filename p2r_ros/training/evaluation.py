@@ -74,6 +74,18 @@ def ground_truth(examples: list[dict]) -> list[metrics.GroundTruth]:
                                 e['labels'][e['box_mask']]) for e in examples]
 
 
+def map_intervals(ml: list[Detections], truth: list[metrics.GroundTruth], rooms: Sequence[str],
+                  seed: int = 0, level: float = 0.9) -> dict[str, list[float]]:
+    """The `level` bootstrap interval of the ML layout's mAP at each threshold, the test
+    sequences drawn by room (metrics.map_interval): how far a test set of as many other rooms
+    of the same kind could put it.
+    """
+    found = [_metric_detections(d) for d in ml]
+    return {f'map@{t:g}_interval': list(metrics.map_interval(found, truth, t, level=level, seed=seed,
+                                                             groups=rooms))
+            for t in metrics.AP_IOU_THRESHOLDS}
+
+
 def score(ml: list[Detections], truth: list[metrics.GroundTruth],
           sampled_eval: list[list[Detections]] | None = None,
           sampled_pub: list[list[Detections]] | None = None) -> dict:

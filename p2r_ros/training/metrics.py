@@ -28,6 +28,12 @@ Definitions, with the places where p2r_ros deliberately departs from the officia
   hypotheses where it appears and shape_var the mean over those hypotheses of the summed mean
   corner distance to all of them; TMD is the mean over slots, at least 1, and exactly 1 when
   every slot's hypotheses agree.
+- **mAP interval** (map_interval): a test set of a few hundred sequences gives an mAP that another
+  draw of the same kind of data would move by points, so `p2r evaluate` reports the central
+  interval of mAP over test sets drawn from the samples with replacement (a percentile
+  bootstrap: whole samples are drawn, since boxes of one sample are matched together, and whole
+  rooms where the samples say which room they are in, since sequences of one room share its
+  furniture).
 """
 
 from collections.abc import Sequence
@@ -39,6 +45,7 @@ from p2r_ros.core.classes import CLASSES, NUM_CLASSES
 from p2r_ros.core.geometry import BOX_DIM, box_corners, box_iou, check_boxes, check_iou_threshold
 
 AP_IOU_THRESHOLDS: tuple[float, ...] = (0.25, 0.5)
+_RESAMPLE_CHUNK = 100  # test sets scored in one pass by map_interval: bounds its arrays' size
 
 
 def _as_boxes(boxes: np.ndarray, name: str) -> np.ndarray:
@@ -288,6 +295,74 @@ def average_precision(detections: Sequence[ScoredBoxes], ground_truth: Sequence[
     """Per-class VOC AP, final recall and mAP over a test set (one ScoredBoxes per GroundTruth)."""
     thr = check_iou_threshold(iou_threshold)
     return evaluate(detections, ground_truth, (thr,))[thr]
+
+
+def resampled_maps(detections: Sequence[ScoredBoxes], ground_truth: Sequence[GroundTruth],
+                   iou_threshold: float, weights: np.ndarray) -> np.ndarray:
+    """(R,) mAP of R test sets that hold sample s weights[r, s] times (a row of ones: the test
+    set itself).
+
+    A sample's matches do not depend on the others, so they are taken once; a sample held k
+    times then weighs its detections and true boxes k times in the pooled curves, which is the
+    AP of the test set with k copies of it.
+    """
+    _check_samples(detections, ground_truth)
+    thr = check_iou_threshold(iou_threshold)
+    weights = np.asarray(weights, dtype=np.float64)
+    if weights.ndim != 2 or weights.shape[1] != len(ground_truth) or (weights < 0).any():
+        raise ValueError(f'weights must be (R, {len(ground_truth)}) non-negative counts, '
+                         f'got shape {weights.shape}')
+    tp = np.concatenate([true_positives(d, g, thr) for d, g in zip(detections, ground_truth,
+                                                                    strict=True)])
+    owner = np.concatenate([np.full(len(d.labels), s) for s, d in enumerate(detections)])
+    labels = np.concatenate([d.labels for d in detections])
+    scores = np.concatenate([d.scores for d in detections])
+    true_counts = weights @ np.stack([np.bincount(g.labels, minlength=NUM_CLASSES)
+                                      for g in ground_truth])  # (R, classes)
+    aps = np.full(true_counts.shape, np.nan)
+    for c in np.flatnonzero(true_counts.sum(axis=0)):
+        mine = np.flatnonzero(labels == c)
+        mine = mine[np.argsort(-scores[mine], kind='stable')]
+        held = weights[:, owner[mine]]  # (R, n): each detection as many times as its sample
+        hits = np.cumsum(held * tp[mine], axis=1)
+        with np.errstate(invalid='ignore', divide='ignore'):
+            precision = np.nan_to_num(hits / np.cumsum(held, axis=1))
+            recall = hits / true_counts[:, c:c + 1]
+        envelope = np.maximum.accumulate(precision[:, ::-1], axis=1)[:, ::-1]
+        steps = np.diff(recall, axis=1, prepend=0.0)
+        present = true_counts[:, c] > 0
+        aps[present, c] = np.sum(steps * envelope, axis=1)[present]
+    return np.nanmean(aps, axis=1)
+
+
+def map_interval(detections: Sequence[ScoredBoxes], ground_truth: Sequence[GroundTruth],
+                 iou_threshold: float, level: float = 0.9, resamples: int = 1000, seed: int = 0,
+                 groups: Sequence | None = None) -> tuple[float, float]:
+    """The central `level` interval of mAP over `resamples` test sets drawn from these samples
+    with replacement (percentile bootstrap; seeded, so a report is reproducible).
+
+    With `groups` (one label per sample, e.g. its room) whole groups are drawn, as many as there
+    are: samples of one room share its furniture, so their scores move together, and an interval
+    that drew them one by one would be too narrow for another draw of rooms.
+    """
+    if not 0 < level < 1:
+        raise ValueError(f'level must lie in (0, 1), got {level!r}')
+    if isinstance(resamples, bool) or not isinstance(resamples, int) or resamples < 1:
+        raise ValueError(f'resamples must be a positive integer, got {resamples!r}')
+    _check_samples(detections, ground_truth)
+    if groups is None:
+        groups = np.arange(len(ground_truth))
+    if len(groups) != len(ground_truth):
+        raise ValueError(f'{len(groups)} groups for {len(ground_truth)} samples')
+    _, member = np.unique(np.asarray(groups), return_inverse=True)
+    count = member.max() + 1
+    rng = np.random.default_rng(seed)
+    maps = np.concatenate([
+        resampled_maps(detections, ground_truth, iou_threshold,
+                       rng.multinomial(count, np.full(count, 1 / count), size=chunk)[:, member])
+        for chunk in np.diff(np.r_[0:resamples:_RESAMPLE_CHUNK, resamples])])
+    low, high = np.quantile(maps, [(1 - level) / 2, (1 + level) / 2])
+    return float(low), float(high)
 
 
 def _check_hypotheses(hypotheses: Sequence[Sequence[ScoredBoxes]],

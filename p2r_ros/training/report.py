@@ -12,10 +12,11 @@ from p2r_ros.core.layout import Layout
 from p2r_ros.inference.checkpoint import checkpoint_paths
 from p2r_ros.inference.predictor import DEFAULT_WEIGHTS, Predictor
 from p2r_ros.training.data import open_dataset
-from p2r_ros.training.evaluation import detect, evaluation_examples, ground_truth, score
+from p2r_ros.training.evaluation import detect, evaluation_examples, ground_truth, map_intervals, score
 
 # The paper's Table 1 (VirtualHome), for the markdown beside ours.
 PAPER_MAP_AT_05 = {'s1': 42.2, 's2': 35.3}
+INTERVAL_LEVEL = 0.9  # of the mAP's bootstrap interval over the test sequences
 
 
 def markdown_tables(report: dict, split: str) -> str:
@@ -28,6 +29,11 @@ def markdown_tables(report: dict, split: str) -> str:
              '| | ours | paper |', '|---|---|---|',
              f'| mAP@0.5 (ML layout) | {100 * report["map@0.5"]:.1f} | {PAPER_MAP_AT_05[split]} |',
              f'| mAP@0.25 (ML layout) | {100 * report["map@0.25"]:.1f} | |']
+    if 'map@0.5_interval' in report:
+        lines += [f'| mAP@{t} (ML layout), {100 * INTERVAL_LEVEL:g} % interval over test sets '
+                  f'drawn by room from these {report["sequences"]} sequences | '
+                  + '-'.join(f'{100 * v:.1f}' for v in report[f'map@{t}_interval']) + ' | |'
+                  for t in ('0.5', '0.25')]
     if 'tmd' in report:
         lines += [f'| MMD@0.5 (best whole run of {report["hypotheses"]}) | '
                   f'{100 * report["mmd@0.5"]:.1f} | |',
@@ -85,7 +91,9 @@ def evaluate_checkpoint(checkpoint: str | Path | None, data: str | Path, split: 
     ml, sampled_eval, sampled_pub = detect(predictor.network, examples, predictor.decode_config,
                                            predictor.class_sizes, hypotheses=hypotheses, seed=seed,
                                            progress=progress)
-    report = score(ml, ground_truth(examples), sampled_eval, sampled_pub)
+    truth = ground_truth(examples)
+    report = score(ml, truth, sampled_eval, sampled_pub)
+    report.update(map_intervals(ml, truth, [s.room_id for s in samples], seed=seed, level=INTERVAL_LEVEL))
     report.update({'split': split, 'sequences': len(samples), 'hypotheses': hypotheses,
                    'checkpoint': str(checkpoint or 'shipped')})
     report['markdown'] = markdown_tables(report, split)

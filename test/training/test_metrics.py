@@ -12,8 +12,10 @@ from p2r_ros.training.metrics import (
     SlotPrediction,
     average_precision,
     evaluate,
+    map_interval,
     mmd_best_of_n,
     mmd_whole_run,
+    resampled_maps,
     total_mutual_diversity,
     voc_ap,
 )
@@ -101,6 +103,74 @@ def test_two_samples_are_pooled_and_never_matched_across():
     result = average_precision(found, truth, 0.5)
     assert result.per_class['chair'].ap == pytest.approx(2 / 3)
     assert result.per_class['chair'].recall == pytest.approx(1.0)
+
+
+def random_test_set(count, seed=1):
+    """`count` samples of 1-4 true boxes of 5 classes, with hits (some of the wrong class),
+    misses and strays among 0-6 detections each."""
+    rng = np.random.default_rng(seed)
+    def box():
+        return cube(*rng.uniform(0, 5, 2), size=tuple(0.5 + rng.uniform(0, 1, 3)), yaw=rng.uniform(0, 3))
+    found, truth = [], []
+    for _ in range(count):
+        k = int(rng.integers(1, 5))
+        true_boxes, true_labels = [box() for _ in range(k)], rng.integers(0, 5, k).tolist()
+        boxes, labels = [], []
+        for i in range(int(rng.integers(0, 7))):
+            hit = i < k and rng.random() < 0.7
+            boxes.append(np.add(true_boxes[i], [*rng.normal(0, 0.1, 3), 0, 0, 0, 0]).tolist()
+                         if hit else box())
+            labels.append(true_labels[i] if hit and rng.random() < 0.8 else int(rng.integers(0, 5)))
+        found.append(dets(boxes, labels, rng.uniform(0, 1, len(boxes))))
+        truth.append(gts(true_boxes, true_labels))
+    return found, truth
+
+
+def test_a_resampled_test_set_scores_as_its_copies_would():
+    found, truth = random_test_set(30)
+    assert resampled_maps(found, truth, 0.25, np.ones((1, 30)))[0] == pytest.approx(
+        average_precision(found, truth, 0.25).mean_ap)
+    counts = np.random.default_rng(2).multinomial(30, np.full(30, 1 / 30), size=3)
+    copies = [average_precision([d for d, c in zip(found, row, strict=True) for _ in range(c)],
+                                [g for g, c in zip(truth, row, strict=True) for _ in range(c)], 0.5).mean_ap
+              for row in counts]
+    assert resampled_maps(found, truth, 0.5, counts) == pytest.approx(copies)
+    assert len(set(np.round(copies, 6))) == 3  # the draws differ, so the check has teeth
+
+
+def test_the_map_interval_holds_the_map_and_narrows_with_more_samples():
+    small, large = random_test_set(30), random_test_set(300)
+    for found, truth in (small, large):
+        low, high = map_interval(found, truth, 0.25)
+        assert low < average_precision(found, truth, 0.25).mean_ap < high
+    width = [np.subtract(*map_interval(*s, 0.25)[::-1]) for s in (small, large)]
+    assert width[1] < width[0] / 2  # ten times the samples: about a third of the width
+    assert map_interval(*small, 0.25, seed=3) == map_interval(*small, 0.25, seed=3)
+    assert map_interval(*small, 0.25, level=0.5)[1] < map_interval(*small, 0.25, level=0.9)[1]
+
+
+def test_grouped_samples_are_drawn_together():
+    found, truth = random_test_set(10)
+    tripled = [d for d in found for _ in range(3)], [g for g in truth for _ in range(3)]
+    rooms = np.repeat(np.arange(10), 3)
+    # Drawing the ten rooms of three copies each is drawing the ten samples once each.
+    assert map_interval(*tripled, 0.25, groups=rooms) == map_interval(found, truth, 0.25)
+    assert map_interval(*tripled, 0.25) != map_interval(found, truth, 0.25)  # the copies one by one
+    assert map_interval(found, truth, 0.25, groups=list('abcdefghij')) == map_interval(found, truth, 0.25)
+
+
+def test_bad_interval_inputs_raise():
+    found, truth = random_test_set(5)
+    with pytest.raises(ValueError, match='level'):
+        map_interval(found, truth, 0.25, level=1.0)
+    with pytest.raises(ValueError, match='resamples'):
+        map_interval(found, truth, 0.25, resamples=0)
+    with pytest.raises(ValueError, match='4 groups for 5 samples'):
+        map_interval(found, truth, 0.25, groups=[0, 1, 2, 3])
+    with pytest.raises(ValueError, match='weights'):
+        resampled_maps(found, truth, 0.25, np.ones((2, 4)))
+    with pytest.raises(ValueError, match='weights'):
+        resampled_maps(found, truth, 0.25, -np.ones((1, 5)))
 
 
 def test_a_detection_takes_the_best_unmatched_gt():

@@ -114,6 +114,9 @@ def test_the_clean_row_is_the_map_p2r_evaluate_reports(tiny_data):
     theirs = evaluate_checkpoint(None, tiny_data, 's1', hypotheses=0, progress=False)
     assert mine['map@0.25'] == theirs['map@0.25'] and mine['map@0.5'] == theirs['map@0.5']
     assert 0.0 < mine['map@0.25'] <= 1.0
+    low, high = theirs['map@0.25_interval']  # the bootstrap interval over the test sequences
+    assert low <= theirs['map@0.25'] <= high and low < high
+    assert f'{100 * low:.1f}-{100 * high:.1f}' in theirs['markdown']
 
 
 def test_tracker_noise_is_averaged_down_by_the_source_frames_per_model_frame(tiny_data):
