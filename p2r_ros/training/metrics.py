@@ -45,7 +45,7 @@ from p2r_ros.core.classes import CLASSES, NUM_CLASSES
 from p2r_ros.core.geometry import BOX_DIM, box_corners, box_iou, check_boxes, check_iou_threshold
 
 AP_IOU_THRESHOLDS: tuple[float, ...] = (0.25, 0.5)
-_RESAMPLE_CHUNK = 100  # test sets scored in one pass by map_interval: bounds its arrays' size
+_RESAMPLE_CHUNK = 100  # test sets scored in one pass by resampled_maps: bounds its arrays' size
 
 
 def _as_boxes(boxes: np.ndarray, name: str) -> np.ndarray:
@@ -302,9 +302,9 @@ def resampled_maps(detections: Sequence[ScoredBoxes], ground_truth: Sequence[Gro
     """(R,) mAP of R test sets that hold sample s weights[r, s] times (a row of ones: the test
     set itself).
 
-    A sample's matches do not depend on the others, so they are taken once; a sample held k
-    times then weighs its detections and true boxes k times in the pooled curves, which is the
-    AP of the test set with k copies of it.
+    A sample's matches do not depend on the others, so they are taken once for all R; a sample
+    held k times then weighs its detections and true boxes k times in the pooled curves, which
+    is the AP of the test set with k copies of it.
     """
     _check_samples(detections, ground_truth)
     thr = check_iou_threshold(iou_threshold)
@@ -317,12 +317,24 @@ def resampled_maps(detections: Sequence[ScoredBoxes], ground_truth: Sequence[Gro
     owner = np.concatenate([np.full(len(d.labels), s) for s, d in enumerate(detections)])
     labels = np.concatenate([d.labels for d in detections])
     scores = np.concatenate([d.scores for d in detections])
-    true_counts = weights @ np.stack([np.bincount(g.labels, minlength=NUM_CLASSES)
-                                      for g in ground_truth])  # (R, classes)
+    true_boxes = np.stack([np.bincount(g.labels, minlength=NUM_CLASSES) for g in ground_truth])
+    by_class = [(c, mine[np.argsort(-scores[mine], kind='stable')])
+                for c in np.flatnonzero(true_boxes.sum(axis=0))
+                for mine in [np.flatnonzero(labels == c)]]
+    return np.concatenate([  # in chunks of rows: each holds (chunk, detections of a class) arrays
+        _weighted_maps(weights[k:k + _RESAMPLE_CHUNK], tp, owner, true_boxes, by_class)
+        for k in range(0, len(weights), _RESAMPLE_CHUNK)])
+
+
+def _weighted_maps(weights: np.ndarray, tp: np.ndarray, owner: np.ndarray, true_boxes: np.ndarray,
+                   by_class: list[tuple[int, np.ndarray]]) -> np.ndarray:
+    """(R,) mAP of the pooled curves with every detection and true box weighed by its sample's
+    weight: tp and owner per detection, true_boxes (S, classes), each class's detections in
+    score order.
+    """
+    true_counts = weights @ true_boxes  # (R, classes)
     aps = np.full(true_counts.shape, np.nan)
-    for c in np.flatnonzero(true_counts.sum(axis=0)):
-        mine = np.flatnonzero(labels == c)
-        mine = mine[np.argsort(-scores[mine], kind='stable')]
+    for c, mine in by_class:
         held = weights[:, owner[mine]]  # (R, n): each detection as many times as its sample
         hits = np.cumsum(held * tp[mine], axis=1)
         with np.errstate(invalid='ignore', divide='ignore'):
@@ -356,11 +368,8 @@ def map_interval(detections: Sequence[ScoredBoxes], ground_truth: Sequence[Groun
         raise ValueError(f'{len(groups)} groups for {len(ground_truth)} samples')
     _, member = np.unique(np.asarray(groups), return_inverse=True)
     count = member.max() + 1
-    rng = np.random.default_rng(seed)
-    maps = np.concatenate([
-        resampled_maps(detections, ground_truth, iou_threshold,
-                       rng.multinomial(count, np.full(count, 1 / count), size=chunk)[:, member])
-        for chunk in np.diff(np.r_[0:resamples:_RESAMPLE_CHUNK, resamples])])
+    draws = np.random.default_rng(seed).multinomial(count, np.full(count, 1 / count), size=resamples)
+    maps = resampled_maps(detections, ground_truth, iou_threshold, draws[:, member])
     low, high = np.quantile(maps, [(1 - level) / 2, (1 + level) / 2])
     return float(low), float(high)
 
