@@ -60,10 +60,9 @@ class LayoutOutput:
         and at the stamp of its newest pose, so that consumers line the boxes up with the poses
         they came from. Returns what is shown.
         """
-        stamps = window.timestamps_ns
-        prediction = self.confirmation.confirm(prediction, int(stamps[0]), int(stamps[-1]))
-        frame = self.output_frame or window.frame_id
         stamp = int(window.timestamps_ns[-1])
+        prediction = self.confirmation.confirm(prediction, int(window.timestamps_ns[0]), stamp)
+        frame = self.output_frame or window.frame_id
         self.send(LAYOUT_TOPIC, serialize_markers(
             self._ml_slots.update(layout_markers(prediction.ml, self.style)), frame, stamp))
         if with_samples:
