@@ -74,4 +74,3 @@ def count_phantoms(predictor: object, paths: Iterable[Path], threshold: float = 
             count.seconds[group] += traj.duration_s
             count.boxes[group] += len(found)
     return count
-
