@@ -26,6 +26,7 @@ import torch
 from tqdm import tqdm
 
 from p2r_ros.bags.bag import BagMessage, BagWriter, read_messages, require_topic
+from p2r_ros.core.checks import require_count
 from p2r_ros.core.layout import Prediction
 from p2r_ros.core.trajectory import Trajectory
 from p2r_ros.inference.predictor import Predictor
@@ -90,12 +91,6 @@ def _done(predictions: list[Prediction]) -> Future:
     return future
 
 
-def _check_count(value: object, name: str) -> None:
-    """A ValueError unless value is a positive integer."""
-    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-        raise ValueError(f'{name} must be a positive integer, got {value!r}')
-
-
 def _tick_at_or_after(time_ns: int, period_ns: int) -> int:
     """The first whole multiple of the timer period at or after a time, as rcl timers fire."""
     return -(-time_ns // period_ns) * period_ns
@@ -130,7 +125,7 @@ def process_trajectory(traj: Trajectory, predictor: Predictor, values: Mapping[s
     """Run the node's pipeline over a trajectory (a pose file), each frame arriving at its stamp:
     the sliding windows a bag of the same poses gets, for a recording longer than one window.
     """
-    _check_count(batch, 'batch')
+    require_count(batch, 'batch')
     # A Trajectory is canonical already: SMPL-22 in REP 103, NaN where a joint is missing.
     stream = LayoutStream(predictor, PoseSource(), make_window(values), make_settings(values))
     run = _BagRun(stream, values, None, None, 1, batch, on_layout)
@@ -151,8 +146,8 @@ def process_bag(bag: str | Path, topic: str, predictor: Predictor, values: Mappi
     thread each) while this one reads the bag, cuts the windows and writes everything in
     log-time order: the same output as one process, faster where there are cores to spare.
     """
-    _check_count(workers, 'workers')
-    _check_count(batch, 'batch')
+    require_count(workers, 'workers')
+    require_count(batch, 'batch')
     if workers > 1 and 'checkpoint' not in predictor.meta:
         raise ValueError('workers > 1 need a predictor loaded from a checkpoint (Predictor.load)')
     require_topic(bag, topic, INPUT_TYPES[values['input_type']])

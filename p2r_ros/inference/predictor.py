@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from p2r_ros.core.checks import require_count
 from p2r_ros.core.layout import Layout, Prediction
 from p2r_ros.core.trajectory import Trajectory
 from p2r_ros.inference.checkpoint import load_checkpoint, model_tensors
@@ -223,8 +224,7 @@ class Predictor:
         predict_with_samples(trajs[i], samples, seed, floors[i], threshold) gives, up to float
         rounding: each window draws its samples from its own generator seeded with `seed`.
         """
-        if not isinstance(samples, int) or isinstance(samples, bool) or samples < 0:
-            raise ValueError(f'samples must be a non-negative integer, got {samples!r}')
+        require_count(samples, 'samples', minimum=0)
         floors = [None] * len(trajs) if floors is None else list(floors)
         if len(floors) != len(trajs):
             raise ValueError(f'floors: expected one per window ({len(trajs)}), got {len(floors)}')

@@ -22,6 +22,7 @@ from builtin_interfaces.msg import Time
 from rclpy.serialization import deserialize_message
 from visualization_msgs.msg import Marker, MarkerArray
 
+from p2r_ros.core.checks import require_count
 from p2r_ros.core.classes import CLASS_COLORS, class_index
 from p2r_ros.core.geometry import box_corners, check_boxes, wrap_angle
 from p2r_ros.core.layout import Box, Layout
@@ -228,8 +229,7 @@ def scene_markers(objects: Mapping[int, Box], style: MarkerStyle) -> list[Marker
     edges = _edge_segments(rows)
     markers = []
     for k, (object_id, box, row) in enumerate(zip(ids, layout.boxes, rows, strict=True)):
-        if isinstance(object_id, bool) or not isinstance(object_id, int) or object_id < 0:
-            raise ValueError(f'object ids must be non-negative integers, got {object_id!r}')
+        require_count(object_id, 'an object id', minimum=0)
         ns = f'{SCENE_NS_PREFIX}{object_id}'
         markers += _box_markers(box, row, edges[k],
                                 ((ns, SCENE_BOX_ID), (ns, SCENE_EDGES_ID), (ns, SCENE_LABEL_ID)), style)

@@ -10,6 +10,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import ClassVar, Self
 
+from p2r_ros.core.checks import is_integer, require_count
 from p2r_ros.core.resources import load_config
 
 PRESETS: tuple[str, ...] = ('small', 'paper')
@@ -30,13 +31,13 @@ def _coerce(value: object, kind: object, where: str) -> object:
     if kind is bool:
         ok = isinstance(value, bool)
     elif kind is int:
-        ok = isinstance(value, int) and not isinstance(value, bool)
+        ok = is_integer(value)
     elif kind is float:
         ok = isinstance(value, int | float) and not isinstance(value, bool)
         value = float(value) if ok else value
     else:  # tuple[int, ...], the only container a preset holds
         ok = (isinstance(value, list | tuple)
-              and all(isinstance(v, int) and not isinstance(v, bool) for v in value))
+              and all(is_integer(v) for v in value))
         value = tuple(value) if ok else value
     if not ok:
         raise ValueError(f'{where} must be of type {getattr(kind, "__name__", kind)}, '
@@ -108,8 +109,7 @@ class P2RNetConfig(PresetSection):
         for f in fields(self):
             value = getattr(self, f.name)
             if f.type is int:
-                _require(isinstance(value, int) and value >= 1,
-                         f'P2RNetConfig.{f.name} must be a positive integer, got {value!r}')
+                require_count(value, f'P2RNetConfig.{f.name}')
         _require(self.temporal_kernel % 2 == 1,
                  f'temporal_kernel must be odd (to keep T), got {self.temporal_kernel}')
         _require(self.num_modes >= 2, f'num_modes must be at least 2, got {self.num_modes}')

@@ -40,6 +40,7 @@ from typing import ClassVar
 import numpy as np
 import torch
 
+from p2r_ros.core.checks import require_count
 from p2r_ros.core.classes import (
     CLASS_INDEX,
     CLASSES,
@@ -189,8 +190,7 @@ def class_sizes(boxes: np.ndarray, labels: np.ndarray, templates: int) -> np.nda
     decoding fits boxes to (with_class_sizes) are those of the data the weights learnt from.
     Several per class because a class can have several kinds: a floor lamp and a desk lamp.
     """
-    if not isinstance(templates, int) or templates < 1:
-        raise ValueError(f'templates must be a positive integer, got {templates!r}')
+    require_count(templates, 'templates')
     sizes = np.full((NUM_CLASSES, templates, 3), np.nan)
     for label in np.unique(labels):
         sizes[label] = np.exp(_log_kmeans(np.log(boxes[labels == label, 3:6]), templates))

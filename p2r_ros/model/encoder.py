@@ -17,6 +17,7 @@ import torch.nn.functional as F  # noqa: N812 (the usual spelling)
 from torch import nn
 from torch.nn.utils.fusion import fuse_linear_bn_eval
 
+from p2r_ros.core.checks import require_count
 from p2r_ros.core.skeleton import BONES, NUM_JOINTS, PARENTS, ROOT
 from p2r_ros.model.config import P2RNetConfig
 from p2r_ros.model.layers import ChannelShift, FlatBatchNorm, mlp
@@ -51,8 +52,7 @@ def spatial_partitions(max_hop: int) -> np.ndarray:
     the neighbours h bones away that are at least as deep in the tree as the target (outward)
     and kernel 2h those nearer the root (inward), so the convolution can tell the directions apart.
     """
-    if not isinstance(max_hop, int) or max_hop < 1:
-        raise ValueError(f'max_hop must be a positive integer, got {max_hop!r}')
+    require_count(max_hop, 'max_hop')
     hops = _hop_distances()
     depth = _joint_depths()
     near = (hops <= max_hop).astype(np.float64)

@@ -27,6 +27,7 @@ from dataclasses import dataclass, fields
 import torch
 from torch import nn
 
+from p2r_ros.core.checks import require_count
 from p2r_ros.core.skeleton import FOOT_JOINTS, NUM_JOINTS, ROOT
 from p2r_ros.model.config import P2RNetConfig
 from p2r_ros.model.encoder import GraphTemporalBlock, PoseEncoder
@@ -186,8 +187,7 @@ class P2RNet(PoseEncoder, Voting, Proposals, InteractionEvidence, BoxDecoders):
         can pass the objectness threshold); the others get NaN boxes. The uniform block is the
         same either way, so a wanted proposal's boxes do not depend on the mask.
         """
-        if not isinstance(n, int) or isinstance(n, bool) or n < 1:
-            raise ValueError(f'n must be a positive integer, got {n!r}')
+        require_count(n, 'n')
         scores = (enc.center_scores, enc.size_scores, enc.heading_scores)
         b, s, _ = enc.center_scores.shape
         if isinstance(generator, Sequence) and len(generator) != b:

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from p2r_ros.core.checks import require_count
 from p2r_ros.core.geometry import floor_distances
 from p2r_ros.core.layout import Layout, Prediction
 
@@ -33,8 +34,7 @@ class ConfirmSettings:
     distance_m: float = 0.5   # the same class with its centre this close on the floor
 
     def __post_init__(self) -> None:
-        if isinstance(self.windows, bool) or not isinstance(self.windows, int) or self.windows < 0:
-            raise ValueError(f'confirm windows must be a non-negative integer, got {self.windows!r}')
+        require_count(self.windows, 'confirm windows', minimum=0)
         if not np.isfinite(self.distance_m) or self.distance_m < 0:
             raise ValueError(f'confirm distance_m must be a finite number >= 0, got {self.distance_m!r}')
 

@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from p2r_ros.core.checks import is_integer, require_count
 from p2r_ros.core.classes import CLASSES, class_index
 from p2r_ros.core.files import atomic_output, read_versioned_json
 from p2r_ros.core.geometry import floor_distances, pair_iou, wrap_angle, wrap_yaw
@@ -638,7 +639,7 @@ class SceneMap:
         frame, next_id = data.get('frame_id'), data.get('next_id')
         if frame is not None and (not isinstance(frame, str) or not frame):
             raise fail(f'frame_id must be a non-empty string or null, got {frame!r}')
-        if not _is_int(next_id) or next_id < 0 or not _is_int(data.get('stamp_ns')):
+        if not is_integer(next_id) or next_id < 0 or not is_integer(data.get('stamp_ns')):
             raise fail('next_id and stamp_ns must be non-negative integers')
         objects = data.get('objects')
         if not isinstance(objects, list):
@@ -678,30 +679,23 @@ class SceneMap:
         return cls.from_dict(data, settings, source=f'scene map {path}')
 
 
-def _is_int(value: object) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool)
-
-
 def _track_from_dict(item: Mapping) -> _Track:
     """One object of the JSON form; KeyError, TypeError or ValueError say what is malformed."""
     if not isinstance(item, Mapping):
         raise TypeError(f'expected an object, got {type(item).__name__}')
     track_id, label = item['id'], item['label']
-    if not _is_int(track_id) or track_id < 0:
-        raise ValueError(f'id must be a non-negative integer, got {track_id!r}')
+    require_count(track_id, 'id', minimum=0)
     class_index(label)
     state = item['fusion']
     track = _Track(track_id, label, 0, 0.0)
     for name in ('first_seen_ns', 'last_seen_ns', 'windows', 'episodes'):
-        if not _is_int(item[name]) or item[name] < 0:
-            raise ValueError(f'{name} must be a non-negative integer, got {item[name]!r}')
+        require_count(item[name], name, minimum=0)
         setattr(track, name, item[name])
     for name in _Track.FIELDS:
         # A map saved before episodes counted their support has none in its open episodes.
         value = state.get(name, 0) if name == 'episode_support_ns' else state[name]
         if name == 'episode_support_ns':
-            if not _is_int(value) or value < 0:
-                raise ValueError(f'{name} must be a non-negative integer, got {value!r}')
+            require_count(value, name, minimum=0)
         elif name in ('center_sum', 'size_sum'):
             if not isinstance(value, list) or len(value) != 3:
                 raise ValueError(f'{name} must be 3 numbers, got {value!r}')
@@ -710,7 +704,7 @@ def _track_from_dict(item: Mapping) -> _Track:
             if not isinstance(value, bool):
                 raise ValueError(f'{name} must be true or false, got {value!r}')
         elif name.endswith('_ns'):
-            if value is not None and not _is_int(value):
+            if value is not None and not is_integer(value):
                 raise ValueError(f'{name} must be an integer or null, got {value!r}')
         else:
             value = _finite(value, name)

@@ -11,6 +11,7 @@ from collections import Counter
 import numpy as np
 
 from p2r_ros.core.actions import GRAB, INTERACTIONS
+from p2r_ros.core.checks import require_count
 from p2r_ros.synth.furniture import FURNITURE, grab_sources, interaction_spec, options
 from p2r_ros.synth.navigation import Navigator
 from p2r_ros.synth.scene import InteractionSpec, Room
@@ -26,7 +27,7 @@ KIND_WEIGHT: dict[str, float] = {kind: 1.0 / _OFFERED[kind] for kind in INTERACT
 
 def target_count(max_targets: int, rng: np.random.Generator) -> int:
     """How many targets a script aims for: 1..max_targets with mean ~0.786 * max_targets."""
-    _check_max(max_targets)
+    require_count(max_targets, 'max_targets')
     shortfall = rng.poisson((1.0 - MEAN_TARGET_SHARE) * max_targets)
     return int(max(1, max_targets - shortfall))
 
@@ -48,7 +49,7 @@ def plan_script(room: Room, nav: Navigator, rng: np.random.Generator,
         raise ValueError('nav must be a Navigator built for this room')
     if not isinstance(rng, np.random.Generator):
         raise ValueError(f'rng must be a numpy Generator, got {type(rng).__name__}')
-    _check_max(max_targets)
+    require_count(max_targets, 'max_targets')
     candidates = [i for i, item in enumerate(room.items) if item.interactable]
     if not candidates:
         return []
@@ -70,11 +71,6 @@ def plan_script(room: Room, nav: Navigator, rng: np.random.Generator,
             if found == want:
                 break
     return specs
-
-
-def _check_max(max_targets: int) -> None:
-    if not isinstance(max_targets, (int, np.integer)) or max_targets < 1:
-        raise ValueError(f'max_targets must be a positive integer, got {max_targets!r}')
 
 
 def _weighted_order(weights: np.ndarray, rng: np.random.Generator) -> np.ndarray:

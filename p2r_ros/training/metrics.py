@@ -41,6 +41,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from p2r_ros.core.checks import require_count
 from p2r_ros.core.classes import CLASSES, NUM_CLASSES
 from p2r_ros.core.geometry import BOX_DIM, box_corners, box_iou, check_boxes, check_iou_threshold
 
@@ -359,8 +360,7 @@ def map_interval(detections: Sequence[ScoredBoxes], ground_truth: Sequence[Groun
     """
     if not 0 < level < 1:
         raise ValueError(f'level must lie in (0, 1), got {level!r}')
-    if isinstance(resamples, bool) or not isinstance(resamples, int) or resamples < 1:
-        raise ValueError(f'resamples must be a positive integer, got {resamples!r}')
+    require_count(resamples, 'resamples')
     _check_samples(detections, ground_truth)
     if groups is None:
         groups = np.arange(len(ground_truth))
