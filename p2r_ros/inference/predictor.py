@@ -158,10 +158,11 @@ class Predictor:
         limit = objectness_threshold(config, 'publish', threshold)
         interaction = torch.sigmoid(enc.interaction_logits).cpu().numpy()
         resting = enc.resting.cpu().numpy().astype(bool)
+        feet = enc.feet.cpu().numpy()
         found = []
         for w, traj in enumerate(trajs):
             seats = rest_seats(joints[w], resting[w], interaction[w],
-                               traj.duration_s / (len(joints[w]) - 1), limit)
+                               traj.duration_s / (len(joints[w]) - 1), limit, feet[w])
             if len(seats):
                 fitted = with_class_sizes(seats.boxes, seats.labels, self.class_sizes, config.size_prior)
                 seats = replace(seats, boxes=set_on_floor(fitted, seats.labels, config.floor_gap))

@@ -1,8 +1,9 @@
 """A seat under a body that sat: boxes from posture, where the network gave none.
 
 Nobody sits in the air. Where the window's body rests on something (p2r_ros.model.posture: thighs
-flat, trunk upright or flat, the pelvis off the floor) for MIN_REST_S during what the interaction
-head calls an interaction, and no seat-class box the network gave is under the resting pelvis or
+flat, trunk upright or flat, the pelvis off the floor) during what the interaction head calls an
+interaction, for MIN_REST_S or with its feet too far ahead of the pelvis to stand on them
+(UNSUPPORTED_FEET_M), and no seat-class box the network gave is under the resting pelvis or
 overlaps the seat, a chair is put under the sitting pelvis, facing where the hips face. The
 network trained on generated data misses seats the generator never lists as used (the chair under
 a typist) and, on real people, seats it has not learned to see; the posture finds those, while
@@ -21,9 +22,11 @@ import numpy as np
 
 from p2r_ros.core.classes import CLASS_INDEX, CLASSES, SEAT_CLASSES
 from p2r_ros.core.geometry import aabb_iou, footprint_distances, wrap_angle
-from p2r_ros.core.skeleton import JOINT_INDEX, ROOT
+from p2r_ros.core.skeleton import FOOT_JOINTS, JOINT_INDEX, ROOT
 
 _NECK, _LEFT_HIP, _RIGHT_HIP = JOINT_INDEX['neck'], JOINT_INDEX['left_hip'], JOINT_INDEX['right_hip']
+_ANKLES = [JOINT_INDEX['left_ankle'], JOINT_INDEX['right_ankle']]
+_ANKLES_OF_FEET = [FOOT_JOINTS.index(joint) for joint in _ANKLES]
 CHAIR_SIZE = (0.55, 0.55, 0.9)  # m, length (facing), width, height: a dining chair with its back
 SOFA_WIDTH = 0.9  # m
 SOFA_HEIGHT = 0.8  # m
@@ -34,6 +37,12 @@ UNDER_PELVIS = 0.1  # m: a box whose footprint comes this near the mean resting 
 # s a rest lasts at the least to be given a seat: in the generated takes a crouch to a cabinet's
 # bottom shelf rests the body like sitting for 1-4 s, and 95 % of the sits last over 5.5 s.
 MIN_REST_S = 4.0
+# m the ankles lie ahead of the pelvis, along where the hips face, in a shorter rest that still
+# gets a seat: a body whose feet are that far out in front cannot be balanced on them, so something
+# holds it up. A crouch or a squat keeps the pelvis over the feet (in the generated v4 and v6 test
+# parts at most 0.23 m ahead in a rest of 1 s, squats 0.15 at the 95th percentile); sitting puts
+# them out (sits: 0.43 m at the median, 85 % of them 0.25 m or more).
+UNSUPPORTED_FEET_M = 0.25
 # A completed seat's score is its objectness times this: the posture says that a seat is there,
 # not which kind (chair, stool, bench, sofa) nor quite where its edges are.
 KIND_SHARE = 0.5
@@ -75,6 +84,21 @@ def stay_of(joints: np.ndarray, lying: np.ndarray, seconds: float) -> Stay:
     facing = np.stack([left[:, 1], -left[:, 0]], axis=1)  # REP 103: forward is left turned by -90 deg
     facing /= np.maximum(np.linalg.norm(facing, axis=1, keepdims=True), 1e-9)
     return Stay(False, pelvis, facing.sum(axis=0), (0.0, 0.0), seconds)
+
+
+def feet_ahead(joints: np.ndarray, stay: Stay, feet: np.ndarray | None = None) -> float:
+    """Median over the frames of a sitting stay's joints (T, 22, 3) of how far the ankles' midpoint
+    lies ahead of the pelvis along where the hips face, in m; NaN when no frame saw both ankles.
+    feet (T, len(FOOT_JOINTS), 3), NaN where not seen (Encoding.feet), gives the ankles: the
+    filled-in joints put a missing ankle at its knee, which is ahead of the pelvis in a squat too.
+    """
+    ankles = joints[:, _ANKLES, :2] if feet is None else feet[:, _ANKLES_OF_FEET, :2]
+    seen = np.isfinite(ankles).all(axis=(1, 2))
+    if not seen.any():
+        return float('nan')
+    unit = stay.direction / max(float(np.linalg.norm(stay.direction)), 1e-9)
+    ahead = (ankles[seen].mean(axis=1) - joints[seen, ROOT, :2]) @ unit
+    return float(np.median(ahead))
 
 
 def chair_box(stay: Stay, floor: float, size: tuple[float, float, float] = CHAIR_SIZE) -> np.ndarray:
@@ -132,11 +156,12 @@ class RestSeats:
 
 
 def rest_seats(joints: np.ndarray, resting: np.ndarray, interaction: np.ndarray, frame_s: float,
-               threshold: float) -> RestSeats:
+               threshold: float, feet: np.ndarray | None = None) -> RestSeats:
     """One chair per run of resting frames (T,) of joints (T, 22, 3), floor at z = 0, frames
-    frame_s apart, that sits (most frames do not lie), lasts MIN_REST_S and whose mean interaction
-    probability (T,) passes threshold, but none under the pelvis of a chair given before (sitting
-    down twice on one chair);
+    frame_s apart, that sits (most frames do not lie), lasts MIN_REST_S or has its feet
+    UNSUPPORTED_FEET_M ahead (feet_ahead, of feet (T, len(FOOT_JOINTS), 3) with NaN where not
+    seen; None: the joints' ankles), and whose mean interaction probability (T,) passes threshold,
+    but none under the pelvis of a chair given before (sitting down twice on one chair);
     a seat's objectness is that mean. Found once per window, the seats are then given to each
     of its layouts that lacks them (RestSeats.missing_from).
     """
@@ -144,11 +169,15 @@ def rest_seats(joints: np.ndarray, resting: np.ndarray, interaction: np.ndarray,
     edges = np.flatnonzero(np.diff(np.r_[0, np.asarray(resting, dtype=np.int8), 0]))
     for first, end in zip(edges[::2], edges[1::2], strict=True):
         p = float(np.mean(interaction[first:end]))
-        if not p > threshold or (end - first) * frame_s < MIN_REST_S - 1e-9:
+        if not p > threshold:
             continue
         run = joints[first:end]
         stay = stay_of(run, lying_frames(run), (end - first) * frame_s)
         if stay.lying:
+            continue
+        run_feet = None if feet is None else feet[first:end]
+        if (stay.seconds < MIN_REST_S - 1e-9
+                and not feet_ahead(run, stay, run_feet) >= UNSUPPORTED_FEET_M):
             continue
         if rows and (footprint_distances(stay.pelvis_xy, np.array(rows)) <= UNDER_PELVIS).any():
             continue

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from p2r_ros.core.classes import CLASS_INDEX
-from p2r_ros.core.skeleton import JOINT_INDEX, NUM_JOINTS, ROOT
-from p2r_ros.model.seats import CHAIR_SIZE, MIN_REST_S, rest_seats
+from p2r_ros.core.skeleton import FOOT_JOINTS, JOINT_INDEX, NUM_JOINTS, ROOT
+from p2r_ros.model.seats import CHAIR_SIZE, MIN_REST_S, UNSUPPORTED_FEET_M, feet_ahead, rest_seats, stay_of
 
 T = 20
 
@@ -26,11 +26,20 @@ def _body(pelvis=(1.0, 2.0, 0.5), neck_offset=(0.0, 0.0, 0.5)) -> np.ndarray:
     return joints
 
 
-def _complete(joints, resting, interaction, boxes=None, labels=None, frame_s=1.0, overlap=0.1):
+def _feet_out(joints: np.ndarray, ahead: float) -> np.ndarray:
+    """The body with both ankles `ahead` m in front of the pelvis (+x, where its hips face)."""
+    out = joints.copy()
+    for foot in ('left_ankle', 'right_ankle'):
+        out[:, JOINT_INDEX[foot], 0] = joints[:, ROOT, 0] + ahead
+    return out
+
+
+def _complete(joints, resting, interaction, boxes=None, labels=None, frame_s=1.0, overlap=0.1,
+              feet=None):
     """The seats a layout of boxes (N, 7) and labels (N,) (default: none) gets for the rests."""
     boxes = np.zeros((0, 7)) if boxes is None else boxes
     labels = np.zeros(0, np.int64) if labels is None else labels
-    seats = rest_seats(joints, resting, interaction, frame_s, threshold=0.5)
+    seats = rest_seats(joints, resting, interaction, frame_s, threshold=0.5, feet=feet)
     add = seats.missing_from(boxes, labels, overlap)
     return seats.boxes[add], seats.labels[add], seats.objectness[add]
 
@@ -81,3 +90,31 @@ def test_a_lying_body_gets_no_seat_and_one_chair_serves_two_rests():
     assert labels.tolist() == [CLASS_INDEX['chair']]
     assert objectness[0] == pytest.approx(np.linspace(0.6, 1.0, T)[:8].mean())
     assert boxes[0, ROOT] == pytest.approx(1.0)
+
+
+def test_a_short_rest_with_the_feet_out_in_front_gets_a_chair_and_a_crouch_over_them_none():
+    short = np.zeros(T, dtype=bool)
+    short[5:7] = True  # 2 s: under MIN_REST_S
+    assert UNSUPPORTED_FEET_M == 0.25
+    assert len(_complete(_body(), short, np.ones(T))[0]) == 0  # feet under the pelvis: a crouch
+    assert len(_complete(_feet_out(_body(), 0.2), short, np.ones(T))[0]) == 0  # balanced on them
+    boxes, labels, objectness = _complete(_feet_out(_body(), 0.45), short, np.ones(T))
+    assert labels.tolist() == [CLASS_INDEX['chair']]
+    assert boxes[0, :2] == pytest.approx([1.0, 2.0])
+    behind = _body()[:, :, [1, 0, 2]] * [-1.0, 1.0, 1.0]  # turned to face +y, feet out along +x:
+    assert len(_complete(_feet_out(behind, 0.45), short, np.ones(T))[0]) == 0  # beside, not ahead
+    assert len(_complete(_feet_out(_body(), 0.45), short, np.full(T, 0.4))[0]) == 0  # no use
+
+
+def test_the_feet_test_reads_only_ankles_that_were_seen():
+    sitting = _feet_out(_body(), 0.45)
+    stay = stay_of(sitting, np.zeros(T, dtype=bool), 2.0)
+    assert feet_ahead(sitting, stay) == pytest.approx(0.45)
+    feet = sitting[:, list(FOOT_JOINTS)].copy()
+    feet[:10, 0] = np.nan  # the left ankle unseen in half the frames: the others still tell
+    assert feet_ahead(sitting, stay, feet) == pytest.approx(0.45)
+    feet[:, 0] = np.nan  # never seen: the filled-in joint (at the knee) is not read
+    assert np.isnan(feet_ahead(sitting, stay, feet))
+    short = np.zeros(T, dtype=bool)
+    short[5:7] = True
+    assert len(_complete(sitting, short, np.ones(T), feet=feet)[0]) == 0
