@@ -88,6 +88,14 @@ def _calibrate(args: argparse.Namespace) -> None:
     print(f'\nwritten to {args.out}')
 
 
+def _average(args: argparse.Namespace) -> None:
+    from p2r_ros.training.average import average_checkpoints
+
+    average_checkpoints(args.checkpoint, args.out)
+    print(f'the mean of {len(args.checkpoint)} checkpoints written to {args.out} '
+          f'(uncalibrated: run p2r calibrate on it)')
+
+
 def _is_bag(path: Path) -> bool:
     return path.suffix in ('.mcap', '.db3') or (path / 'metadata.yaml').is_file()
 
@@ -433,6 +441,16 @@ def build_parser() -> argparse.ArgumentParser:
     cal.add_argument('--every', type=int, default=1, help='use every n-th sequence (default 1)')
     cal.add_argument('--out', required=True, help='the calibrated checkpoint NAME')
     cal.set_defaults(run=_calibrate)
+
+    avg = commands.add_parser(
+        'average', help='average the weights of fine-tunes of one network',
+        description='Write a checkpoint whose weights are the mean of the given ones (the same'
+                    ' preset and network, e.g. fine-tunes from one start): its JSON is the first'
+                    ' one\'s with an averaged_from record and no calibration, so calibrate it next.')
+    avg.add_argument('--checkpoint', action='append', required=True,
+                     help='a checkpoint NAME(.json|.safetensors); give it twice or more')
+    avg.add_argument('--out', required=True, help='the averaged checkpoint NAME')
+    avg.set_defaults(run=_average)
 
     pr = commands.add_parser(
         'predict', help='infer the furniture layout of a pose recording',
