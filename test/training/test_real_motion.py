@@ -103,4 +103,4 @@ def test_the_scene_map_of_the_long_files_stays_empty(shipped_predictor):
         # The same windows, each box an object's support at once: phantom objects appear.
         *_, (brief, _) = replay(traj, windows, replace(make_map_settings(values), support_s=0.0))
         held += len(brief.shown())
-    assert held >= 1, held  # 2 with the shipped weights: support_s is what keeps them out
+    assert held >= 1, held  # 1 with the shipped weights: support_s is what keeps it out
