@@ -34,8 +34,8 @@ from p2r_ros.training.stops import read_stops
 
 CLIPS = sorted((Path(__file__).parents[2] / 'examples' / 'real_motion').glob('*.npz'))
 TARGET_PHANTOMS_PER_MINUTE = 0.2
-PHANTOM_GUARD_PER_MINUTE = 1.0  # the shipped weights: 0.84 (6 boxes; 7 would be 0.97)
-WINDOW_PHANTOM_GUARD_PER_MINUTE = 0.35  # the shipped weights' windows: 0.28 (59 boxes in 321)
+PHANTOM_GUARD_PER_MINUTE = 0.75  # the shipped weights: 0.56 (4 boxes; 6 would be 0.83)
+WINDOW_PHANTOM_GUARD_PER_MINUTE = 0.1  # the shipped weights' windows: 0.03 (7 boxes in 321)
 
 
 @pytest.fixture(scope='module')
@@ -67,9 +67,9 @@ def test_the_node_holds_its_phantom_rate_over_every_window_it_runs(shipped_predi
     model = count_window_phantoms(shipped_predictor, recordings, defaults())
     # 7 joined recordings of 10-14 s (the short ones: 15 windows) and the 5 long files (306).
     assert (model.recordings, model.windows) == (12, 321)
-    assert model.per_minute() <= TARGET_PHANTOMS_PER_MINUTE, model.classes  # 0.08: 17 boxes
+    assert model.per_minute() <= TARGET_PHANTOMS_PER_MINUTE, model.classes  # 0.00: none
     assert model.per_minute(published=False) <= WINDOW_PHANTOM_GUARD_PER_MINUTE
-    assert model.published < model.given / 2  # most phantoms last one window (17 of 59)
+    assert model.published < model.given / 2  # most phantoms last one window (all 7)
     rule = count_window_phantoms(SeatRule(), recordings, {**defaults(), 'score_threshold': 0.0})
     assert rule.per_minute() > 3 * TARGET_PHANTOMS_PER_MINUTE  # 0.91: a chair under every squat
 
