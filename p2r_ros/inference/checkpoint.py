@@ -41,12 +41,16 @@ def checkpoint_paths(path: str | Path) -> tuple[Path, Path]:
 
 
 def save_checkpoint(path: str | Path, tensors: dict[str, torch.Tensor], meta: dict) -> None:
-    """Write both files atomically (tensors first, so a JSON always has its tensors)."""
+    """Write both files atomically (tensors first, so a JSON always has its tensors). The format
+    fields, the class list, the skeleton and the tensors' hash are this function's to write: a
+    loaded checkpoint's metadata can be passed back as it is, and its own values of them are
+    replaced.
+    """
     tensor_path, meta_path = checkpoint_paths(path)
     with atomic_output(tensor_path) as tmp:
         save_file({k: v.detach().cpu().contiguous() for k, v in tensors.items()}, str(tmp))
-    record = {'format': FORMAT, 'format_version': FORMAT_VERSION, 'classes': list(CLASSES),
-              'skeleton': SKELETON, **meta, 'tensors_sha256': sha256_file(tensor_path)}
+    record = {**meta, 'format': FORMAT, 'format_version': FORMAT_VERSION, 'classes': list(CLASSES),
+              'skeleton': SKELETON, 'tensors_sha256': sha256_file(tensor_path)}
     with atomic_output(meta_path) as tmp:
         tmp.write_text(json.dumps(record, indent=1, sort_keys=True) + '\n')
 

@@ -30,9 +30,9 @@ def average_checkpoints(sources: Sequence[str | Path], out: str | Path) -> dict:
     check_outputs([p for source in sources for p in checkpoint_paths(source)],
                   dict(zip(('--out (.safetensors)', '--out (.json)'), checkpoint_paths(out), strict=True)))
     loaded = [load_checkpoint(source) for source in sources]
-    first_tensors, first_meta = model_tensors(loaded[0][0]), loaded[0][1]
-    for source, (tensors, meta) in zip(sources[1:], loaded[1:], strict=True):
-        tensors = model_tensors(tensors)
+    weights = [model_tensors(tensors) for tensors, _ in loaded]
+    first_tensors, first_meta = weights[0], loaded[0][1]
+    for source, tensors, (_, meta) in zip(sources[1:], weights[1:], loaded[1:], strict=True):
         for key in _SAME:
             if meta.get(key) != first_meta.get(key):
                 raise ValueError(f'{source} is another network than {sources[0]}: its {key!r} differs')
@@ -43,12 +43,11 @@ def average_checkpoints(sources: Sequence[str | Path], out: str | Path) -> dict:
     mean = {}
     for key, tensor in first_tensors.items():
         if tensor.is_floating_point():
-            total = sum(model_tensors(t)[key].double() for t, _ in loaded)
-            mean[key] = (total / len(loaded)).to(tensor.dtype)
+            total = sum(w[key].double() for w in weights)
+            mean[key] = (total / len(weights)).to(tensor.dtype)
         else:
             mean[key] = tensor
-    meta = {k: v for k, v in first_meta.items()
-            if k not in ('format', 'format_version', 'classes', 'skeleton', 'tensors_sha256', 'calibration')}
+    meta = {k: v for k, v in first_meta.items() if k != 'calibration'}
     if isinstance(meta.get('decode'), dict):  # the sources' calibration does not hold for the mean
         meta['decode'] = {**meta['decode'], 'objectness_scale': 1.0, 'objectness_shift': 0.0}
     meta['averaged_from'] = [{'checkpoint': str(source), 'tensors_sha256': m['tensors_sha256']}

@@ -54,9 +54,6 @@ def calibrate_checkpoint(checkpoint: str | Path, data: str | Path, out: str | Pa
               'log_loss_before': mean_log_loss(p[kept], hits[kept]),
               'log_loss_after': mean_log_loss(p[kept], hits[kept], scale, shift)}
     tensors, meta = load_checkpoint(checkpoint)
-    # save_checkpoint writes the format fields and the tensors' hash itself.
-    meta = {k: v for k, v in meta.items()
-            if k not in ('format', 'format_version', 'classes', 'skeleton', 'tensors_sha256')}
     meta['decode'] = dataclasses.asdict(calibrated)
     meta['calibration'] = record
     save_checkpoint(out, tensors, meta)

@@ -10,14 +10,11 @@ from p2r_ros.inference.checkpoint import load_checkpoint, save_checkpoint
 from p2r_ros.inference.predictor import DEFAULT_WEIGHTS, Predictor
 from p2r_ros.training.average import average_checkpoints
 
-_WRITTEN_BY_SAVE = ('format', 'format_version', 'classes', 'skeleton', 'tensors_sha256')
-
 
 def _shifted(tmp_path, shift: float, **meta_changes) -> str:
     """The shipped checkpoint with `shift` added to every floating tensor, saved as a new one."""
     tensors, meta = load_checkpoint(DEFAULT_WEIGHTS)
     moved = {k: v + shift if v.is_floating_point() else v for k, v in tensors.items()}
-    meta = {k: v for k, v in meta.items() if k not in _WRITTEN_BY_SAVE}
     path = str(tmp_path / f'shifted_{shift:g}')
     save_checkpoint(path, moved, {**meta, **meta_changes})
     return path
