@@ -74,29 +74,26 @@ def ground_truth(examples: list[dict]) -> list[metrics.GroundTruth]:
                                 e['labels'][e['box_mask']]) for e in examples]
 
 
-def map_intervals(ml: list[Detections], truth: list[metrics.GroundTruth], rooms: Sequence[str],
-                  seed: int = 0, level: float = 0.9) -> dict[str, list[float]]:
-    """The `level` bootstrap interval of the ML layout's mAP at each threshold, the test
-    sequences drawn by room (metrics.map_interval): how far a test set of as many other rooms
-    of the same kind could put it.
-    """
-    found = [_metric_detections(d) for d in ml]
-    return {f'map@{t:g}_interval': list(metrics.map_interval(found, truth, t, level=level, seed=seed,
-                                                             groups=rooms))
-            for t in metrics.AP_IOU_THRESHOLDS}
-
-
 def score(ml: list[Detections], truth: list[metrics.GroundTruth],
           sampled_eval: list[list[Detections]] | None = None,
-          sampled_pub: list[list[Detections]] | None = None) -> dict:
-    """The paper's numbers: mAP and per-class AP at 0.25 and 0.5, and MMD and TMD if sampled."""
-    results = metrics.evaluate([_metric_detections(d) for d in ml], truth)
+          sampled_pub: list[list[Detections]] | None = None,
+          rooms: Sequence[str] | None = None, seed: int = 0, level: float = 0.9) -> dict:
+    """The paper's numbers: mAP and per-class AP at 0.25 and 0.5, and MMD and TMD if sampled.
+    With each test sequence's room, also the `level` bootstrap interval of each mAP, the
+    sequences drawn by room (metrics.map_interval): how far a test set of as many other rooms of
+    the same kind could put it.
+    """
+    found = [_metric_detections(d) for d in ml]
+    results = metrics.evaluate(found, truth)
     report = {}
     for threshold, result in results.items():
         key = f'{threshold:g}'
         report[f'map@{key}'] = result.mean_ap
         report[f'recall@{key}'] = result.mean_recall
         report[f'ap@{key}'] = {c: r.ap for c, r in result.per_class.items()}
+        if rooms is not None:
+            report[f'map@{key}_interval'] = list(metrics.map_interval(
+                found, truth, threshold, level=level, seed=seed, groups=rooms))
     if sampled_eval:
         runs = [[_metric_detections(d) for d in run] for run in sampled_eval]
         for threshold in metrics.AP_IOU_THRESHOLDS:

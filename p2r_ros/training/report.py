@@ -12,7 +12,7 @@ from p2r_ros.core.layout import Layout
 from p2r_ros.inference.checkpoint import checkpoint_paths
 from p2r_ros.inference.predictor import DEFAULT_WEIGHTS, Predictor
 from p2r_ros.training.data import open_dataset
-from p2r_ros.training.evaluation import detect, evaluation_examples, ground_truth, map_intervals, score
+from p2r_ros.training.evaluation import detect, evaluation_examples, ground_truth, score
 
 # The paper's Table 1 (VirtualHome), for the markdown beside ours.
 PAPER_MAP_AT_05 = {'s1': 42.2, 's2': 35.3}
@@ -91,9 +91,8 @@ def evaluate_checkpoint(checkpoint: str | Path | None, data: str | Path, split: 
     ml, sampled_eval, sampled_pub = detect(predictor.network, examples, predictor.decode_config,
                                            predictor.class_sizes, hypotheses=hypotheses, seed=seed,
                                            progress=progress)
-    truth = ground_truth(examples)
-    report = score(ml, truth, sampled_eval, sampled_pub)
-    report.update(map_intervals(ml, truth, [s.room_id for s in samples], seed=seed, level=INTERVAL_LEVEL))
+    report = score(ml, ground_truth(examples), sampled_eval, sampled_pub,
+                   rooms=[s.room_id for s in samples], seed=seed, level=INTERVAL_LEVEL)
     report.update({'split': split, 'sequences': len(samples), 'hypotheses': hypotheses,
                    'checkpoint': str(checkpoint or 'shipped')})
     report['markdown'] = markdown_tables(report, split)
