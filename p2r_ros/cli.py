@@ -63,7 +63,7 @@ def _train(args: argparse.Namespace) -> None:
     final = train(args.data, args.preset, args.out, split_level=args.split, epochs=args.epochs,
                   resume=args.resume, seed=args.seed, max_train=args.max_train,
                   max_val=args.max_val, workers=args.workers, init=args.init, lr=args.lr,
-                  progress=not args.quiet)
+                  class_sizes_from=args.class_sizes_from, progress=not args.quiet)
     print(f'trained {args.preset} to {args.out}: final validation mAP@0.5 '
           f'{final.get("val_map@0.5", float("nan")):.3f}')
 
@@ -91,7 +91,13 @@ def _calibrate(args: argparse.Namespace) -> None:
 def _average(args: argparse.Namespace) -> None:
     from p2r_ros.training.average import average_checkpoints
 
-    average_checkpoints(args.checkpoint, args.out)
+    meta = average_checkpoints(args.checkpoint, args.out, data=args.data or (), max_val=args.max_val)
+    if 'metrics' in meta:
+        print(f'validation mAP@0.25 / mAP@0.5 on {meta["validation"]["val_sequences"]} '
+              f'{meta["validation"]["split"]} sequences:')
+        for name, metrics in [*((s['checkpoint'], s['metrics']) for s in meta['averaged_from']),
+                              ('the mean', meta['metrics'])]:
+            print(f'  {name}: {metrics["val_map@0.25"]:.3f} / {metrics["val_map@0.5"]:.3f}')
     print(f'the mean of {len(args.checkpoint)} checkpoints written to {args.out} '
           f'(uncalibrated: run p2r calibrate on it)')
 
@@ -405,6 +411,10 @@ def build_parser() -> argparse.ArgumentParser:
                                    ' with a fresh optimiser and schedule')
     tr.add_argument('--lr', type=float, help="starting learning rate (default: the preset's); "
                                              'e.g. a fine-tune from --init without the 1e-3 epochs')
+    tr.add_argument('--class-sizes-from', metavar='CHECKPOINT',
+                    help="validate with and record this checkpoint's class sizes instead of the"
+                         " training data's (a short fine-tune on a narrow dataset keeps the"
+                         " furniture its start decoded)")
     tr.add_argument('--seed', type=int, default=0, help='random seed')
     tr.add_argument('--max-train', type=int,
                     help='use at most this many training sequences of each dataset')
@@ -446,9 +456,16 @@ def build_parser() -> argparse.ArgumentParser:
         'average', help='average the weights of fine-tunes of one network',
         description='Write a checkpoint whose weights are the mean of the given ones (the same'
                     ' preset and network, e.g. fine-tunes from one start): its JSON is the first'
-                    ' one\'s with an averaged_from record and no calibration, so calibrate it next.')
+                    ' one\'s with an averaged_from record, without that one\'s training history,'
+                    ' metrics and calibration, so calibrate it next. With --data, the mean and'
+                    ' each source are validated as p2r train validates.')
     avg.add_argument('--checkpoint', action='append', required=True,
                      help='a checkpoint NAME(.json|.safetensors); give it twice or more')
+    avg.add_argument('--data', action='append',
+                     help="validate the mean and each checkpoint on this dataset's validation part"
+                          ' (repeat it for several, as p2r train); the mean records its own metrics')
+    avg.add_argument('--max-val', type=int,
+                     help='use at most this many validation sequences of each dataset')
     avg.add_argument('--out', required=True, help='the averaged checkpoint NAME')
     avg.set_defaults(run=_average)
 

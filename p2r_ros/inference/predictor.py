@@ -81,20 +81,28 @@ class Predictor:
     def load(cls, path: str | Path | None = None, device: str = 'cpu') -> 'Predictor':
         """The shipped default weights, or a checkpoint NAME(.json|.safetensors)."""
         path = DEFAULT_WEIGHTS if path is None else Path(path)
-        target = torch_device(device)
         tensors, meta = load_checkpoint(path)
+        return cls.from_tensors(tensors, {**meta, 'checkpoint': str(path)}, device)
+
+    @classmethod
+    def from_tensors(cls, tensors: dict[str, torch.Tensor], meta: dict,
+                     device: str = 'cpu') -> 'Predictor':
+        """The network of a checkpoint's JSON (`meta`, as load_checkpoint returns it) with these
+        weights: a checkpoint not yet written, such as the mean of others (p2r_ros.training.average).
+        """
+        where = meta.get('checkpoint', 'checkpoint')
         try:
             config = P2RNetConfig.from_mapping(meta.get('model'), 'checkpoint model')
             decode = DecodeConfig.from_mapping(meta.get('decode'), 'checkpoint decode')
         except ValueError as error:
-            raise CheckpointError(f'{path}: {error}') from None
+            raise CheckpointError(f'{where}: {error}') from None
         model = P2RNet(config)
         try:
             model.load_state_dict(model_tensors(tensors))
         except RuntimeError as error:
-            raise CheckpointError(f'checkpoint {path} does not fit its own config: '
+            raise CheckpointError(f'checkpoint {where} does not fit its own config: '
                                   f'{str(error).splitlines()[0]}') from None
-        return cls(model.to(target), decode, {**meta, 'checkpoint': str(path)})
+        return cls(model.to(torch_device(device)), decode, meta)
 
     @classmethod
     def untrained(cls, preset: str = 'small', seed: int = 0) -> 'Predictor':

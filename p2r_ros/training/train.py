@@ -42,6 +42,7 @@ from p2r_ros.model import (
     class_sizes,
     compute_loss,
     count_parameters,
+    sizes_from_json,
     sizes_to_json,
 )
 from p2r_ros.model.loss import class_weights
@@ -73,6 +74,22 @@ def target_class_sizes(samples: list[Sample], templates: int) -> np.ndarray:
                        np.concatenate([s.target_class_ids for s in samples]), templates)
 
 
+def checkpoint_class_sizes(checkpoint: str | Path, templates: int) -> np.ndarray:
+    """The class sizes another checkpoint records (its data.class_sizes), for a run that must
+    decode with them: a short fine-tune on one narrow dataset would otherwise fit every box to
+    that dataset's furniture alone.
+    """
+    _, meta = load_checkpoint(checkpoint)
+    recorded = meta.get('data', {}).get('class_sizes') if isinstance(meta.get('data'), dict) else None
+    if recorded is None:
+        raise ValueError(f'--class-sizes-from {checkpoint} records no data.class_sizes')
+    sizes = sizes_from_json(recorded)
+    if sizes.shape[1] != templates:
+        raise ValueError(f'--class-sizes-from {checkpoint} records {sizes.shape[1]} sizes per class; '
+                         f'the preset decodes with {templates}')
+    return sizes
+
+
 def checkpoint_meta(preset: str, model_config: P2RNetConfig, train_config: TrainConfig,
                     loss_config: LossConfig, decode_config: DecodeConfig, split_level: str,
                     data_info: dict, extra: dict) -> dict:
@@ -83,8 +100,8 @@ def checkpoint_meta(preset: str, model_config: P2RNetConfig, train_config: Train
             **extra}
 
 
-def _split_samples(datasets: list[Path], part: str, limit: int | None) -> tuple[list[Sample],
-                                                                                list[int]]:
+def split_samples(datasets: Sequence[Path], part: str, limit: int | None) -> tuple[list[Sample],
+                                                                                   list[int]]:
     """The samples of one split part of every dataset, at most `limit` from each, and the count
     each dataset gave.
     """
@@ -156,7 +173,8 @@ class _RunSpec:
 def train(data: str | Path | Sequence[str | Path], preset: str, out: str | Path,
           split_level: str = 's1', epochs: int | None = None, resume: bool = False, seed: int = 0,
           max_train: int | None = None, max_val: int | None = None, workers: int = 0,
-          init: str | Path | None = None, lr: float | None = None, progress: bool = True) -> dict:
+          init: str | Path | None = None, lr: float | None = None,
+          class_sizes_from: str | Path | None = None, progress: bool = True) -> dict:
     """Train a preset on a split level ('s1' or 's2') of one dataset or several; return the final
     history entry.
 
@@ -164,14 +182,16 @@ def train(data: str | Path | Sequence[str | Path], preset: str, out: str | Path,
     dataset's own split (a later generator version beside an earlier one keeps the earlier's
     behaviour in the model). max_train and max_val limit each dataset. lr replaces the preset's
     starting rate (the schedule's decays follow it), and is recorded as the run's train config
-    in every checkpoint.
+    in every checkpoint. class_sizes_from: a checkpoint whose class sizes the run validates with
+    and records, in place of its own training targets'.
     """
     datasets = [Path(data)] if isinstance(data, str | Path) else [Path(d) for d in data]
     out = Path(out)
     if not datasets:
         raise ValueError('no dataset to train on')
-    check_outputs([*datasets, *(checkpoint_paths(init) if init is not None else ())], {'--out': out},
-                  directories=('--out',))
+    sources = [path for c in (init, class_sizes_from) if c is not None for path in checkpoint_paths(c)]
+    check_outputs([*datasets, *sources],
+                  {'--out': out}, directories=('--out',))
     hashes = [sha256_file(root / MANIFEST) if (root / MANIFEST).is_file() else str(root.resolve())
               for root in datasets]
     if len(set(hashes)) < len(hashes):
@@ -185,16 +205,18 @@ def train(data: str | Path | Sequence[str | Path], preset: str, out: str | Path,
         train_config = dataclasses.replace(train_config, lr=lr)
     decode_config = DecodeConfig.from_preset(preset)
     epochs = epochs or train_config.epochs
-    train_samples, train_counts = _split_samples(datasets, f'{split_level}/train', max_train)
-    val_samples, val_counts = _split_samples(datasets, f'{split_level}/val', max_val)
+    train_samples, train_counts = split_samples(datasets, f'{split_level}/train', max_train)
+    val_samples, val_counts = split_samples(datasets, f'{split_level}/val', max_val)
     for root, trains, vals in zip(datasets, train_counts, val_counts, strict=True):
         if not trains or not vals:
             raise ValueError(f'{root}: split {split_level} needs training and validation sequences')
     if out.exists() and any(out.iterdir()) and not resume:
         raise ValueError(f'{out} is not empty; pass --resume to continue the run there')
     # What names the training data in every checkpoint, the manifest hashes read once, and the
-    # typical sizes of its targets per class, which decoding fits boxes to (decode_boxes).
-    sizes = target_class_sizes(train_samples, decode_config.size_templates)
+    # typical sizes per class that decoding fits boxes to (decode_boxes): its targets', or those
+    # of --class-sizes-from.
+    sizes = (target_class_sizes(train_samples, decode_config.size_templates) if class_sizes_from is None
+             else checkpoint_class_sizes(class_sizes_from, decode_config.size_templates))
     spec = _RunSpec(preset, P2RNetConfig.from_preset(preset), train_config, LossConfig.from_preset(preset),
                     decode_config, split_level,
                     {'datasets': [{'path': str(root), 'manifest_sha256': digest,
@@ -203,7 +225,8 @@ def train(data: str | Path | Sequence[str | Path], preset: str, out: str | Path,
                                                                         val_counts, strict=True)],
                      'train_sequences': len(train_samples), 'val_sequences': len(val_samples),
                      'init': None if init is None else str(init),
-                     'class_sizes': sizes_to_json(sizes)})
+                     'class_sizes': sizes_to_json(sizes),
+                     **({} if class_sizes_from is None else {'class_sizes_from': str(class_sizes_from)})})
     rank, world, device = _distributed()
     torch.manual_seed(seed + rank)
     out.mkdir(parents=True, exist_ok=True)

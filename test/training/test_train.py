@@ -161,6 +161,34 @@ def test_lr_replaces_the_presets_starting_rate(tiny_data, tmp_path):
     assert not (tmp_path / 'zero').exists()
 
 
+def test_class_sizes_from_another_checkpoint_replace_the_runs_own(tiny_data, tmp_path, capsys):
+    """A fine-tune on a narrow dataset records (and validates with) the sizes of the checkpoint
+    named, not those of its own targets; one with none or with another number per class is refused
+    before any training."""
+    args = ['--data', str(tiny_data), '--epochs', '1', '--max-train', '4', '--max-val', '2', '--quiet']
+    assert main(['train', '--out', str(tmp_path / 'own'), *args]) == 0
+    own = load_checkpoint(tmp_path / 'own' / 'best')[1]['data']
+    shipped = json.loads(DEFAULT_WEIGHTS.with_suffix('.json').read_text())['data']['class_sizes']
+    assert own['class_sizes'] != shipped and 'class_sizes_from' not in own
+    run = tmp_path / 'narrow'
+    assert main(['train', '--out', str(run), '--class-sizes-from', str(DEFAULT_WEIGHTS), *args]) == 0
+    for name in ('best', 'last'):
+        data = load_checkpoint(run / name)[1]['data']
+        assert data['class_sizes'] == shipped
+        assert data['class_sizes_from'] == str(DEFAULT_WEIGHTS)
+    assert Predictor.load(run / 'best').class_sizes.tolist() == Predictor.load().class_sizes.tolist()
+    tensors, meta = load_checkpoint(DEFAULT_WEIGHTS)
+    save_checkpoint(tmp_path / 'sizeless', tensors, {**meta, 'data': {'split': 's1'}})
+    one = {name: rows[:1] for name, rows in shipped.items()}
+    save_checkpoint(tmp_path / 'one_size', tensors, {**meta, 'data': {**meta['data'], 'class_sizes': one}})
+    capsys.readouterr()
+    for bad, why in (('sizeless', 'records no data.class_sizes'), ('one_size', 'records 1 sizes per class')):
+        assert main(['train', '--out', str(tmp_path / f'run_{bad}'), '--class-sizes-from',
+                     str(tmp_path / bad), *args]) == 2
+        assert why in capsys.readouterr().err
+        assert not (tmp_path / f'run_{bad}').exists()
+
+
 def test_two_process_ddp_training_under_torchrun(tiny_data, tmp_path):
     """The multi-GPU path on CPU: torchrun, the gloo backend, a DistributedSampler per rank."""
     import json
