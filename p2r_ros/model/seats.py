@@ -86,13 +86,14 @@ def stay_of(joints: np.ndarray, lying: np.ndarray, seconds: float) -> Stay:
     return Stay(False, pelvis, facing.sum(axis=0), (0.0, 0.0), seconds)
 
 
-def feet_ahead(joints: np.ndarray, stay: Stay, feet: np.ndarray | None = None) -> float:
+def feet_ahead(joints: np.ndarray, stay: Stay, feet: np.ndarray) -> float:
     """Median over the frames of a sitting stay's joints (T, 22, 3) of how far the ankles' midpoint
     lies ahead of the pelvis along where the hips face, in m; NaN when no frame saw both ankles.
-    feet (T, len(FOOT_JOINTS), 3), NaN where not seen (Encoding.feet), gives the ankles: the
-    filled-in joints put a missing ankle at its knee, which is ahead of the pelvis in a squat too.
+    The ankles are read from feet (T, len(FOOT_JOINTS), 3), NaN where not seen (Encoding.feet),
+    never from the joints: the filled-in joints put a missing ankle at its knee, which is ahead
+    of the pelvis in a squat too.
     """
-    ankles = joints[:, _ANKLES, :2] if feet is None else feet[:, _ANKLES_OF_FEET, :2]
+    ankles = feet[:, _ANKLES_OF_FEET, :2]
     seen = np.isfinite(ankles).all(axis=(1, 2))
     if not seen.any():
         return float('nan')
@@ -156,11 +157,11 @@ class RestSeats:
 
 
 def rest_seats(joints: np.ndarray, resting: np.ndarray, interaction: np.ndarray, frame_s: float,
-               threshold: float, feet: np.ndarray | None = None) -> RestSeats:
+               threshold: float, feet: np.ndarray) -> RestSeats:
     """One chair per run of resting frames (T,) of joints (T, 22, 3), floor at z = 0, frames
     frame_s apart, that sits (most frames do not lie), lasts MIN_REST_S or has its feet
     UNSUPPORTED_FEET_M ahead (feet_ahead, of feet (T, len(FOOT_JOINTS), 3) with NaN where not
-    seen; None: the joints' ankles), and whose mean interaction probability (T,) passes threshold,
+    seen), and whose mean interaction probability (T,) passes threshold,
     but none under the pelvis of a chair given before (sitting down twice on one chair);
     a seat's objectness is that mean. Found once per window, the seats are then given to each
     of its layouts that lacks them (RestSeats.missing_from).
@@ -175,9 +176,8 @@ def rest_seats(joints: np.ndarray, resting: np.ndarray, interaction: np.ndarray,
         stay = stay_of(run, lying_frames(run), (end - first) * frame_s)
         if stay.lying:
             continue
-        run_feet = None if feet is None else feet[first:end]
         if (stay.seconds < MIN_REST_S - 1e-9
-                and not feet_ahead(run, stay, run_feet) >= UNSUPPORTED_FEET_M):
+                and not feet_ahead(run, stay, feet[first:end]) >= UNSUPPORTED_FEET_M):
             continue
         if rows and (footprint_distances(stay.pelvis_xy, np.array(rows)) <= UNDER_PELVIS).any():
             continue

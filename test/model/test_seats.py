@@ -39,6 +39,7 @@ def _complete(joints, resting, interaction, boxes=None, labels=None, frame_s=1.0
     """The seats a layout of boxes (N, 7) and labels (N,) (default: none) gets for the rests."""
     boxes = np.zeros((0, 7)) if boxes is None else boxes
     labels = np.zeros(0, np.int64) if labels is None else labels
+    feet = joints[:, list(FOOT_JOINTS)] if feet is None else feet  # every joint seen
     seats = rest_seats(joints, resting, interaction, frame_s, threshold=0.5, feet=feet)
     add = seats.missing_from(boxes, labels, overlap)
     return seats.boxes[add], seats.labels[add], seats.objectness[add]
@@ -109,8 +110,8 @@ def test_a_short_rest_with_the_feet_out_in_front_gets_a_chair_and_a_crouch_over_
 def test_the_feet_test_reads_only_ankles_that_were_seen():
     sitting = _feet_out(_body(), 0.45)
     stay = stay_of(sitting, np.zeros(T, dtype=bool), 2.0)
-    assert feet_ahead(sitting, stay) == pytest.approx(0.45)
     feet = sitting[:, list(FOOT_JOINTS)].copy()
+    assert feet_ahead(sitting, stay, feet) == pytest.approx(0.45)
     feet[:10, 0] = np.nan  # the left ankle unseen in half the frames: the others still tell
     assert feet_ahead(sitting, stay, feet) == pytest.approx(0.45)
     feet[:, 0] = np.nan  # never seen: the filled-in joint (at the knee) is not read
