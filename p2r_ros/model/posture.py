@@ -15,9 +15,16 @@ resampled: a model frame of a long window is up to a second long, too coarse to 
 
 Decoding uses the frames that rest (DecodeConfig.seat_evidence): a box of a class that is sat or
 lain on needs a resting body over it; and a resting body in an interaction gets a seat where the
-network gave none (DecodeConfig.seat_completion, p2r_ros.model.seats). Joints marked missing make
-a frame not rest, whatever their filled-in positions say (a knee filled in at its hip would look
-like a flat thigh).
+network gave none (DecodeConfig.seat_completion, p2r_ros.model.seats).
+
+Joints marked missing are never read, whatever their filled-in positions say (a knee filled in at
+its hip would look like a flat thigh), but a frame is judged on what was seen: one thigh when the
+other knee is missing, the pelvis for a missing hip (the thigh from it slopes within a few degrees
+of the hip's own), and the trunk up to the spine's top or the head for a missing neck. Only a
+frame with no knee, no trunk joint or no pelvis seen cannot rest. A tracker that loses a knee or
+the neck for a whole recording would otherwise leave no seat standing (the seat evidence, on 4
+random joints missing from every frame of the v1 validation windows, took mAP@0.25 from 46.8 to
+34.5 before these fallbacks).
 """
 
 import math
@@ -35,8 +42,7 @@ RESTING_S = 1.0  # s a run of resting frames lasts at the least
 RESTING_GAP_S = 0.12  # s that do not rest, within a run, without ending it (a few tracker frames)
 _HIPS = [JOINT_INDEX['left_hip'], JOINT_INDEX['right_hip']]
 _KNEES = [JOINT_INDEX['left_knee'], JOINT_INDEX['right_knee']]
-_NECK = JOINT_INDEX['neck']
-_USED = [ROOT, _NECK, *_HIPS, *_KNEES]
+_TRUNK_TOPS = [JOINT_INDEX['neck'], JOINT_INDEX['spine3'], JOINT_INDEX['head']]  # the first seen counts
 
 
 def _elevation(vectors: torch.Tensor) -> torch.Tensor:
@@ -44,18 +50,35 @@ def _elevation(vectors: torch.Tensor) -> torch.Tensor:
     return torch.atan2(vectors[..., 2], torch.linalg.vector_norm(vectors[..., :2], dim=-1))
 
 
-def _thighs_flat(joints: torch.Tensor) -> torch.Tensor:
-    thighs = joints[..., _KNEES, :] - joints[..., _HIPS, :]
-    return (_elevation(thighs).abs() <= SITTING_THIGH).all(dim=-1)
+def _thighs_flat(joints: torch.Tensor, seen: torch.Tensor) -> torch.Tensor:
+    """(...,) every seen thigh within SITTING_THIGH of horizontal, and at least one seen."""
+    hips = torch.where(seen[..., _HIPS, None], joints[..., _HIPS, :], joints[..., ROOT:ROOT + 1, :])
+    flat = _elevation(joints[..., _KNEES, :] - hips).abs() <= SITTING_THIGH
+    knees = seen[..., _KNEES]
+    return (flat | ~knees).all(dim=-1) & knees.any(dim=-1)
 
 
-def _trunk_elevation(joints: torch.Tensor) -> torch.Tensor:
-    return _elevation(joints[..., _NECK, :] - joints[..., ROOT, :])
+def _trunk_elevation(joints: torch.Tensor, seen: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """(...,) the trunk's elevation from the pelvis to its first seen top joint, and whether one
+    was seen (where none was, the elevation is that of the filled-in neck and means nothing).
+    """
+    tops = seen[..., _TRUNK_TOPS]
+    first = torch.tensor(_TRUNK_TOPS, device=joints.device)[tops.to(torch.int8).argmax(dim=-1)]
+    top = torch.take_along_dim(joints, first[..., None, None], dim=-2)[..., 0, :]
+    return _elevation(top - joints[..., ROOT, :]), tops.any(dim=-1)
 
 
-def sitting_frames(joints: torch.Tensor) -> torch.Tensor:
-    """(...,) bool: the frames of joints (..., 22, 3), z up, that sit (module docstring)."""
-    return _thighs_flat(joints) & (_trunk_elevation(joints) >= math.pi / 2 - SITTING_TRUNK)
+def _seen(joints: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
+    return torch.ones(joints.shape[:-1], dtype=torch.bool, device=joints.device) if mask is None else mask
+
+
+def sitting_frames(joints: torch.Tensor, mask: torch.Tensor | None = None) -> torch.Tensor:
+    """(...,) bool: the frames of joints (..., 22, 3), z up, that sit (module docstring); mask
+    (..., 22) marks the joints that were seen (None: all).
+    """
+    seen = _seen(joints, mask)
+    trunk, trunk_seen = _trunk_elevation(joints, seen)
+    return _thighs_flat(joints, seen) & trunk_seen & (trunk >= math.pi / 2 - SITTING_TRUNK)
 
 
 def resting_frames(joints: torch.Tensor, mask: torch.Tensor | None = None) -> torch.Tensor:
@@ -63,10 +86,11 @@ def resting_frames(joints: torch.Tensor, mask: torch.Tensor | None = None) -> to
     something above the floor; mask (..., 22) marks the joints that were seen (None: all). How
     long it rests is not looked at here (rests_that_last).
     """
-    trunk = _trunk_elevation(joints)
-    posture = (trunk >= math.pi / 2 - SITTING_TRUNK) | (trunk.abs() <= LYING_TRUNK)
-    rests = _thighs_flat(joints) & posture & (joints[..., ROOT, 2] >= RESTING_PELVIS_HEIGHT)
-    return rests if mask is None else rests & mask[..., _USED].all(dim=-1)
+    seen = _seen(joints, mask)
+    trunk, trunk_seen = _trunk_elevation(joints, seen)
+    posture = trunk_seen & ((trunk >= math.pi / 2 - SITTING_TRUNK) | (trunk.abs() <= LYING_TRUNK))
+    return (_thighs_flat(joints, seen) & posture & seen[..., ROOT]
+            & (joints[..., ROOT, 2] >= RESTING_PELVIS_HEIGHT))
 
 
 def rests_that_last(rests: np.ndarray, times_s: np.ndarray) -> np.ndarray:

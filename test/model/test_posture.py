@@ -29,7 +29,8 @@ def _pose(pelvis_z: float, thigh_deg: float, trunk_deg: float) -> np.ndarray:
         joints[JOINT_INDEX[f'{side}_knee']] = [0.42 * math.cos(thigh), y,
                                                pelvis_z - 0.05 - 0.42 * math.sin(thigh)]
     trunk = math.radians(trunk_deg)
-    joints[JOINT_INDEX['neck']] = [0.5 * math.sin(trunk), 0.0, pelvis_z + 0.5 * math.cos(trunk)]
+    for name, up in (('spine3', 0.3), ('neck', 0.5), ('head', 0.65)):
+        joints[JOINT_INDEX[name]] = [up * math.sin(trunk), 0.0, pelvis_z + up * math.cos(trunk)]
     return joints
 
 
@@ -55,16 +56,48 @@ def test_frames_sit_or_rest_by_thighs_trunk_and_pelvis_height():
     assert 0.12 < RESTING_PELVIS_HEIGHT < 0.3  # the lowest benches seat the pelvis at 0.3 m
 
 
-def test_batches_keep_their_shape_and_missing_joints_do_not_rest():
+def test_batches_keep_their_shape():
     sitting = torch.from_numpy(CASES['sitting on a chair'][0])
     joints = sitting.expand(2, 5, NUM_JOINTS, 3).clone()
-    mask = torch.ones(2, 5, NUM_JOINTS, dtype=torch.bool)
-    mask[1, 3, JOINT_INDEX['left_knee']] = False  # filled in somewhere, not seen
-    mask[0, 2, JOINT_INDEX['left_wrist']] = False  # a wrist says nothing about sitting
-    rests = resting_frames(joints, mask)
-    assert rests.shape == (2, 5) and rests.dtype == torch.bool
-    assert rests.sum() == 9 and not rests[1, 3]
+    rests = resting_frames(joints, torch.ones(2, 5, NUM_JOINTS, dtype=torch.bool))
+    assert rests.shape == (2, 5) and rests.dtype == torch.bool and rests.all()
     assert resting_frames(joints).all()
+
+
+@pytest.mark.parametrize('unseen, rests', [
+    ((), True),
+    (('left_wrist',), True),  # a wrist says nothing about sitting
+    (('left_knee',), True),  # the other thigh still tells
+    (('left_hip',), True),  # its thigh is taken from the pelvis
+    (('neck',), True),  # the trunk up to the spine's top
+    (('neck', 'spine3'), True),  # up to the head
+    (('left_knee', 'right_knee'), False),  # no thigh seen
+    (('neck', 'spine3', 'head'), False),  # no trunk seen
+    (('pelvis',), False),
+])
+def test_a_frame_is_judged_on_the_joints_that_were_seen(unseen, rests):
+    joints = torch.from_numpy(CASES['sitting on a chair'][0])
+    mask = torch.ones(NUM_JOINTS, dtype=torch.bool)
+    mask[[JOINT_INDEX[name] for name in unseen]] = False
+    filled = joints.clone()
+    filled[~mask] = float('nan')  # never read: NaN anywhere it would be would spoil the result
+    assert bool(resting_frames(filled, mask)) is rests
+    assert bool(sitting_frames(filled, mask)) is rests
+
+
+def test_filled_in_knees_are_not_read_whatever_they_look_like():
+    knee, hip = JOINT_INDEX['left_knee'], JOINT_INDEX['left_hip']
+    sitting = torch.from_numpy(CASES['sitting on a chair'][0]).clone()
+    sitting[knee] = sitting[hip] - torch.tensor([0.0, 0.0, 0.42])  # a standing thigh, made up
+    mask = torch.ones(NUM_JOINTS, dtype=torch.bool)
+    assert not resting_frames(sitting, mask)  # read, it would say the body stands
+    mask[knee] = False
+    assert resting_frames(sitting, mask)  # unseen, the right thigh tells
+    standing = torch.from_numpy(CASES['standing'][0]).clone()
+    standing[:, 2] -= 0.4  # the pelvis 0.55 m up, as on a chair
+    standing[knee] = standing[hip] + torch.tensor([0.42, 0.0, 0.0])  # a flat thigh, made up
+    mask[JOINT_INDEX['right_knee']] = False
+    assert not resting_frames(standing, mask)  # no knee seen: no thigh to judge
 
 
 @pytest.mark.parametrize('trunk_deg, rests', [(34.0, True), (36.0, False), (61.0, True), (59.0, False)])
@@ -115,7 +148,9 @@ def test_model_frames_rest_where_their_source_frames_rested_long_enough():
     assert rests.tolist() == [60 <= k < 150 for k in picked]
     # The floor 0.7 m down puts the sitting pelvis 0.15 m up: on the floor, resting on nothing.
     assert not resting_model_frames(joints, mask, times, 128, floor_z=0.7).any()
-    mask[:, JOINT_INDEX['right_knee']] = False
+    mask[:, JOINT_INDEX['right_knee']] = False  # the left thigh still tells
+    assert resting_model_frames(joints, mask, times, 128, floor_z=0.3).tolist() == rests.tolist()
+    mask[:, JOINT_INDEX['left_knee']] = False
     assert not resting_model_frames(joints, mask, times, 128, floor_z=0.3).any()
 
 
