@@ -21,10 +21,10 @@ Joints marked missing are never read, whatever their filled-in positions say (a 
 its hip would look like a flat thigh), but a frame is judged on what was seen: one thigh when the
 other knee is missing, the pelvis for a missing hip (the thigh from it slopes within a few degrees
 of the hip's own), and the trunk up to the spine's top or the head for a missing neck. Only a
-frame with no knee, no trunk joint or no pelvis seen cannot rest. A tracker that loses a knee or
-the neck for a whole recording would otherwise leave no seat standing (the seat evidence, on 4
-random joints missing from every frame of the v1 validation windows, took mAP@0.25 from 46.8 to
-34.5 before these fallbacks).
+frame with no knee, no trunk joint or no pelvis seen cannot rest. Without the fallbacks a tracker
+that loses a knee or the neck for a whole recording leaves no seat standing (the seat evidence
+unseats them all): 4 random joints missing from every frame of the v1_seed2029 validation
+windows take mAP@0.25 from 46.8 to 34.5 so, and to 42.7 with them (bench/robustness.py).
 """
 
 import math
