@@ -5,7 +5,7 @@ once through offline processing with the node's defaults and the shipped model (
 their predictions are cached in --cache, under a key of the weights, their decoding and the node's
 values, so map settings can be tried again without inference),
 then the map is rebuilt from those windows with the MapSettings defaults and `--set NAME=VALUE`
-overrides. Per walk: the final map (its shown objects, and every object ranked by belief) against
+overrides. Per walk: the final map (its shown objects, and every object, by --rank) against
 every object used (mAP@0.25, mAP@0.5, recall@0.25), the per-window ML layouts on average against
 the objects used within each window (as the model gave them, and as published: their confirmed
 boxes) and against all, the best window's recall, duplicates,
@@ -99,8 +99,15 @@ def _unpack(data: dict[str, np.ndarray], frame_id: str) -> list[RecordedWindow]:
             for w, (first, end) in enumerate(data['spans'])]
 
 
+# What a map object can be ranked by for its AP: MapObject.confidence (as documented for users),
+# or one of its two factors alone.
+RANKINGS = {'confidence': lambda o: o.confidence, 'belief': lambda o: o.belief,
+            'score': lambda o: o.box.score}
+
+
 def walk_report(name: str, traj: Trajectory, windows: list[RecordedWindow], truth: Truth,
-                settings: MapSettings, fps: float, confirm: ConfirmSettings) -> dict:
+                settings: MapSettings, fps: float, confirm: ConfirmSettings,
+                rank: str = 'confidence') -> dict:
     """One walk's figures (printed as a row by the caller), and its final map under 'scene'."""
     against_used, published_used, against_all, snapshots = [], [], [], []
     confirmation = Confirmation(confirm)
@@ -114,14 +121,16 @@ def walk_report(name: str, traj: Trajectory, windows: list[RecordedWindow], trut
             published_used.append(score(*shown, truth.boxes[used], truth.labels[used]))
         against_all.append(score(rows, labels, scores, truth.boxes, truth.labels))
         snapshots.append(snapshot(scene, window.end))
-    boxes, labels, beliefs, _ = object_arrays(scene.shown())
+    boxes, labels, _, _ = object_arrays(scene.shown())
+    confidences = np.array([RANKINGS[rank](o) for o in scene.shown()])
     every = object_arrays(scene.objects())
+    every_confidence = np.array([RANKINGS[rank](o) for o in scene.objects()])
     tracks = visit_tracks(snapshots, truth, fps)
     revisited = [t for t in tracks if len(t.after_visits) > 1]
     return {
         'name': name, 'minutes': traj.duration_s / 60, 'truth': len(truth.labels), 'windows': len(windows),
-        'map_shown': score(boxes, labels, beliefs, truth.boxes, truth.labels),
-        'map_all': score(every[0], every[1], every[2], truth.boxes, truth.labels),
+        'map_shown': score(boxes, labels, confidences, truth.boxes, truth.labels),
+        'map_all': score(every[0], every[1], every_confidence, truth.boxes, truth.labels),
         'window_used': mean_score(against_used), 'window_all': mean_score(against_all),
         'published_used': mean_score(published_used),
         'best_window_recall': max(s.recall25 for s in against_all),
@@ -134,7 +143,7 @@ def walk_report(name: str, traj: Trajectory, windows: list[RecordedWindow], trut
 def print_walks(reports: list[dict]) -> None:
     """One markdown row per walk: the map beside the windows."""
     print('| walk | min | used objects | map shown / all objects | map mAP@0.25 / @0.5 | map recall@0.25 '
-          '| map (all, by belief) mAP@0.25 | window mAP@0.25 / @0.5 vs used in it | window recall vs used '
+          '| map (all objects) mAP@0.25 | window mAP@0.25 / @0.5 vs used in it | window recall vs used '
           '| published window mAP@0.25 / recall vs used '
           '| window mAP@0.25 vs all | window recall vs all: mean / best | duplicates | revisited objects '
           '(visits) | id switches |')
@@ -188,6 +197,8 @@ def main() -> None:
     parser.add_argument('--confirm-windows', type=int, help="confirm_windows for the published windows' "
                         "figures (default: the node's)")
     parser.add_argument('--beliefs', action='store_true', help='print the belief after each visit')
+    parser.add_argument('--rank', choices=sorted(RANKINGS), default='confidence',
+                        help="what ranks the map's objects for its AP (default: confidence)")
     parser.add_argument('--real', type=Path, help='a directory of furniture-free real clips (.npz)')
     parser.add_argument('--demo', action='store_true', help='the Pose2Room demo trajectory')
     parser.add_argument('--picture', type=Path,
@@ -199,7 +210,7 @@ def main() -> None:
     overrides = {k: float(v) for k, v in (item.split('=', 1) for item in args.set)}
     settings = dataclasses.replace(make_map_settings(values), **overrides)
     predictor = Predictor.load(args.checkpoint)
-    print(f'map settings: {settings}\n')
+    print(f'map settings: {settings}\nmap objects ranked by {args.rank} for their AP\n')
     reports = []
     for directory in args.walks:
         dataset = open_dataset(directory)
@@ -209,7 +220,7 @@ def main() -> None:
             name = f'{directory.name}/{index}'
             windows = recorded(name.replace('/', '_'), traj, predictor, values, args.cache)
             reports.append(walk_report(name, traj, windows, Truth.of_sample(sample), settings, sample.fps,
-                                       make_confirm_settings(values)))
+                                       make_confirm_settings(values), args.rank))
             if args.picture and len(reports) == 1:
                 draw(args.picture, sample, traj, windows[-1], reports[0]['scene'])
     if reports:

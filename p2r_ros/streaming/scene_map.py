@@ -139,6 +139,15 @@ class MapObject:
     episodes: int      # episodes that supported it (what its belief counts)
     spread_m: float    # weighted mean spread of the sampled layouts' boxes around its boxes
 
+    @property
+    def confidence(self) -> float:
+        """The belief that the object is there times its windows' mean score for its class and
+        box: what to rank the map's objects by. Beliefs alone tie: every object supported on a
+        few visits stops at max_belief, and then only the windows tell a steady chair from a
+        steady guess.
+        """
+        return self.belief * self.box.score
+
 
 @dataclass(frozen=True)
 class MapUpdate:
@@ -242,9 +251,9 @@ class _Track:
     def to_dict(self) -> dict:
         shown = self.public()
         return {'id': self.id, 'label': self.label, 'belief': round(shown.belief, 6),
-                'box': shown.box.to_dict(), 'first_seen_ns': self.first_seen_ns,
-                'last_seen_ns': self.last_seen_ns, 'windows': self.windows, 'episodes': self.episodes,
-                'spread_m': round(shown.spread_m, 6),
+                'confidence': round(shown.confidence, 6), 'box': shown.box.to_dict(),
+                'first_seen_ns': self.first_seen_ns, 'last_seen_ns': self.last_seen_ns,
+                'windows': self.windows, 'episodes': self.episodes, 'spread_m': round(shown.spread_m, 6),
                 'fusion': {name: getattr(self, name) for name in self.FIELDS}}
 
 

@@ -94,6 +94,27 @@ def test_the_same_chair_in_two_episodes_fuses_into_one_weighted_object():
     assert chair.last_seen_ns == START_NS + (len(walk.points) - 1) * 100_000_000
 
 
+def test_objects_at_the_capped_belief_rank_by_their_windows_scores():
+    """A chair and a sofa the windows give at one seat over many visits both stop at max_belief;
+    their confidence (belief times the windows' mean score) still tells the steadily scored one
+    from the doubtful one, in the map and in its file."""
+    walk = Walk()
+    for _ in range(8):
+        walk.walk(FAR, FRONT, 8).stay((2, 0), 20, seated=True).walk(FRONT, FAR, 8).stay(FAR, 30)
+    sure, doubtful = CHAIR, _moved(SOFA, score=0.4)
+    scene = SceneMap(ONE_WINDOW)
+    visit = 20 + 4 + 8
+    for k in range(8):
+        scene.update(_prediction(sure, doubtful), walk.window(visit + k * 66))
+    first, second = scene.objects()
+    assert first.belief == second.belief == pytest.approx(ONE_WINDOW.max_belief)
+    assert first.confidence == pytest.approx(ONE_WINDOW.max_belief * 0.9)
+    assert second.confidence == pytest.approx(ONE_WINDOW.max_belief * 0.4)
+    saved = [o['confidence'] for o in scene.to_dict()['objects']]
+    assert saved == pytest.approx([first.confidence, second.confidence], abs=1e-6)
+    assert SceneMap.from_dict(scene.to_dict()).objects() == scene.objects()
+
+
 def test_a_hundred_overlapping_windows_of_one_sitting_count_once():
     walk = Walk().walk((0, 0), FRONT, 4).stay((2, 0), 120, seated=True)
     scene = SceneMap()
