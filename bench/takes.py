@@ -6,10 +6,11 @@ take-level scores of the real-take comparison in docs/MODEL.md (class-agnostic A
 with a box of IoU >= 0.25, seated takes with a seat-class box under the pelvis, stray boxes per
 take, boxes per minute where nothing is used), over all single-interaction takes and over the
 ones that sit or lie on a seat alone (the kind of the real takes), optionally with 5 cm joint noise
-or a lower rate (at most the stored 5 Hz: subsampling can only slow a source down).
+or a lower rate (at most the stored 5 Hz: subsampling can only slow a source down), or joints
+that no frame has.
 
     OMP_NUM_THREADS=2 .venv/bin/python bench/takes.py --data data/generated/v2 --split s1/test \
-        [--every 2] [--noise 0.05] [--rate 2.5]
+        [--every 2] [--noise 0.05] [--rate 2.5] [--missing left_knee neck]
 """
 
 import numpy as np
@@ -29,17 +30,19 @@ def main() -> None:
     parser.add_argument('--threshold', type=float, default=0.5, help='publish threshold (0.5)')
     parser.add_argument('--noise', type=float, default=0.0, help='joint noise std, m (default 0)')
     parser.add_argument('--rate', type=float, help='source rate, Hz (default: as stored)')
+    parser.add_argument('--missing', nargs='+', default=[], metavar='JOINT',
+                        help='SMPL-22 joints no frame has, e.g. left_knee neck (default: none)')
     args, predictor, samples = parse_part(parser)
     torch.set_num_threads(1)
     try:
-        samples = [degrade(s, args.noise, args.rate, np.random.default_rng(s.sequence_id))
+        samples = [degrade(s, args.noise, args.rate, np.random.default_rng(s.sequence_id), args.missing)
                    for s in samples]
     except ValueError as error:
         parser.error(str(error))
     single, free = cut_takes(samples, args.seconds)
     print(f'{len(single)} single-interaction takes and {len(free)} free takes of {args.seconds:g} s '
           f'from {len(samples)} sequences of {args.split}; noise {args.noise:g} m, rate '
-          f'{args.rate or samples[0].fps:g} Hz\n')
+          f'{args.rate or samples[0].fps:g} Hz, missing joints: {", ".join(args.missing) or "none"}\n')
     print('| predictor | class-agnostic AP@0.25 | takes with IoU >= 0.25 | seat under the sitting '
           'pelvis | best box of a plausible class | stray boxes per take | boxes per minute using '
           'nothing |\n|---|---|---|---|---|---|---|')

@@ -29,7 +29,7 @@ import numpy as np
 from p2r_ros.core.classes import CLASSES, SEAT_CLASSES
 from p2r_ros.core.geometry import box_iou
 from p2r_ros.core.layout import Layout
-from p2r_ros.core.skeleton import ROOT
+from p2r_ros.core.skeleton import JOINT_INDEX, JOINT_NAMES, ROOT
 from p2r_ros.core.trajectory import Trajectory
 from p2r_ros.training import metrics
 from p2r_ros.training.compare import LayoutPredictor
@@ -85,16 +85,23 @@ def cut_takes(samples: Sequence[Sample], seconds: float = 30.0) -> tuple[list[Ta
 
 
 def degrade(sample: Sample, noise_m: float = 0.0, rate: float | None = None,
-            rng: np.random.Generator | None = None) -> Sample:
+            rng: np.random.Generator | None = None, missing: Sequence[str] = ()) -> Sample:
     """The sample as a worse source records it: every `fps / rate`-th frame kept (a lower rate;
-    labels follow), then Gaussian joint noise of std noise_m.
+    labels follow), then Gaussian joint noise of std noise_m, and the `missing` joints (SMPL-22
+    names, never the pelvis, which every window needs) not seen in any frame (NaN, as a source
+    marks them).
     """
     if rate is not None and not 0.0 < rate <= sample.fps:
         raise ValueError(f'a source rate must be in (0, {sample.fps:g}] Hz, the stored rate; got {rate}')
+    unknown = sorted(set(missing) - set(JOINT_INDEX))
+    if unknown or JOINT_NAMES[ROOT] in missing:
+        raise ValueError(f'missing joints must be SMPL-22 joints other than the pelvis, got '
+                         f'{", ".join(unknown) or JOINT_NAMES[ROOT]}')
     step = 1 if rate is None else max(int(round(sample.fps / rate)), 1)
     joints = sample.joints[::step].astype(np.float64)
     if noise_m > 0.0:
         joints = joints + (rng or np.random.default_rng(0)).normal(0.0, noise_m, joints.shape)
+    joints[:, [JOINT_INDEX[name] for name in missing]] = np.nan
     return replace(sample, joints=joints.astype(np.float32), fps=sample.fps / step,
                    action=sample.action[::step], active_item=sample.active_item[::step])
 

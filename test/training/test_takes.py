@@ -6,6 +6,8 @@ import pytest
 from p2r_ros.core.classes import CLASS_INDEX
 from p2r_ros.core.geometry import box_iou
 from p2r_ros.core.layout import Layout
+from p2r_ros.core.skeleton import JOINT_INDEX, NUM_JOINTS
+from p2r_ros.core.trajectory import Trajectory
 from p2r_ros.training.takes import cut_takes, degrade, take_scores
 
 
@@ -75,3 +77,16 @@ def test_degrade_lowers_the_rate_and_adds_noise(sample_30hz):
     assert 0.045 < error.std() < 0.055
     with pytest.raises(ValueError, match=r'in \(0, 30\] Hz'):
         degrade(sample_30hz, rate=60.0)
+
+
+def test_degrade_hides_the_missing_joints_from_every_frame(sample_30hz):
+    worse = degrade(sample_30hz, missing=('left_knee', 'neck'))
+    hidden = [JOINT_INDEX['left_knee'], JOINT_INDEX['neck']]
+    assert np.isnan(worse.joints[:, hidden]).all()
+    others = np.delete(np.arange(NUM_JOINTS), hidden)
+    np.testing.assert_array_equal(worse.joints[:, others], sample_30hz.joints[:, others])
+    traj = Trajectory.from_array(worse.joints, fps=worse.fps)  # as the takes reach the predictor
+    assert not traj.mask[:, hidden].any() and traj.mask[:, others].all()
+    for bad in (('pelvis',), ('left_kne',)):
+        with pytest.raises(ValueError, match='SMPL-22 joints other than the pelvis'):
+            degrade(sample_30hz, missing=bad)
