@@ -42,7 +42,7 @@ RESTING_S = 1.0  # s a run of resting frames lasts at the least
 RESTING_GAP_S = 0.12  # s that do not rest, within a run, without ending it (a few tracker frames)
 _HIPS = [JOINT_INDEX['left_hip'], JOINT_INDEX['right_hip']]
 _KNEES = [JOINT_INDEX['left_knee'], JOINT_INDEX['right_knee']]
-_TRUNK_TOPS = [JOINT_INDEX['neck'], JOINT_INDEX['spine3'], JOINT_INDEX['head']]  # the first seen counts
+TRUNK_TOPS = [JOINT_INDEX['neck'], JOINT_INDEX['spine3'], JOINT_INDEX['head']]  # the first seen counts
 
 
 def _elevation(vectors: torch.Tensor) -> torch.Tensor:
@@ -62,8 +62,8 @@ def _trunk_elevation(joints: torch.Tensor, seen: torch.Tensor) -> tuple[torch.Te
     """(...,) the trunk's elevation from the pelvis to its first seen top joint, and whether one
     was seen (where none was, the elevation is that of the filled-in neck and means nothing).
     """
-    tops = seen[..., _TRUNK_TOPS]
-    first = torch.tensor(_TRUNK_TOPS, device=joints.device)[tops.to(torch.int8).argmax(dim=-1)]
+    tops = seen[..., TRUNK_TOPS]
+    first = torch.tensor(TRUNK_TOPS, device=joints.device)[tops.to(torch.int8).argmax(dim=-1)]
     top = torch.take_along_dim(joints, first[..., None, None], dim=-2)[..., 0, :]
     return _elevation(top - joints[..., ROOT, :]), tops.any(dim=-1)
 

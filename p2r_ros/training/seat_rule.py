@@ -19,9 +19,10 @@ import numpy as np
 
 from p2r_ros.core.classes import CLASS_INDEX
 from p2r_ros.core.layout import Layout, Prediction
-from p2r_ros.core.skeleton import JOINT_INDEX, ROOT
+from p2r_ros.core.skeleton import ROOT
 from p2r_ros.core.trajectory import Trajectory
 from p2r_ros.inference.preprocess import estimate_floor, fill_missing
+from p2r_ros.model.posture import TRUNK_TOPS
 from p2r_ros.model.seats import (
     CHAIR_SIZE,
     LYING_ANGLE_DEG,
@@ -35,8 +36,6 @@ from p2r_ros.model.seats import (
     sofa_box,
     stay_of,
 )
-
-_NECK = JOINT_INDEX['neck']
 
 
 @dataclass(frozen=True)
@@ -107,7 +106,9 @@ class SeatRule:
 
     def _stays(self, joints: np.ndarray, mask: np.ndarray, times: np.ndarray, floor: float) -> list[Stay]:
         c = self.config
-        seen = mask[:, ROOT] & mask[:, _NECK]
+        # The trunk as posture takes it: up to the neck, or the spine's top or the head for a
+        # source without a neck (the filled-in joints then put the neck on the trunk's line).
+        seen = mask[:, ROOT] & mask[:, TRUNK_TOPS].any(axis=1)
         low = seen & (joints[:, ROOT, 2] - floor < c.max_pelvis_height)
         lying = lying_frames(joints, c.lying_angle_deg)
         stays, start = [], None

@@ -82,6 +82,21 @@ def test_a_lying_body_gets_a_sofa_along_it():
     assert abs(wrap_angle(sofa.yaw)) == pytest.approx(0.0, abs=1e-6)
 
 
+def test_a_source_without_a_neck_still_tells_sitting_from_lying():
+    """The trunk runs up to the spine's top or the head when no frame has a neck; a source that
+    sees no trunk joint above the pelvis gives no box."""
+    def without(frames, *names):
+        joints = np.array(frames)
+        joints[:, [J[name] for name in names]] = np.nan
+        return Trajectory.from_array(joints, fps=FPS)
+
+    sitting = walk((0, 0), (2, 1), 5.0) + [body(np.array([2.0, 1.0]), np.pi / 2, 0.5)] * int(10 * FPS)
+    lying = walk((0, 0), (1, 0), 3.0) + [body(np.array([1.0, 0.0]), 0.0, 0.45, lying=True)] * int(12 * FPS)
+    assert [b.label for b in SeatRule().predict(without(sitting, 'neck')).boxes] == ['chair']
+    assert [b.label for b in SeatRule().predict(without(lying, 'neck', 'spine3')).boxes] == ['sofa']
+    assert len(SeatRule().predict(without(sitting, 'neck', 'spine3', 'head'))) == 0
+
+
 def test_sitting_twice_on_one_seat_is_one_chair_scored_by_both_stays():
     seat = [body(np.array([1.0, 1.0]), 0.0, 0.5)] * int(4 * FPS)
     frames = walk((0, 0), (1, 1), 2.0) + seat + walk((1, 1), (3, 1), 2.0) + walk((3, 1), (1, 1), 2.0) + seat
