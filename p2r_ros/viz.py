@@ -241,7 +241,7 @@ def _scene(traj: Trajectory, prediction: Prediction, truth: Boxes | None, floor:
     if not len(present):
         raise ValueError('the pelvis is missing in every frame: there is no path to draw')
     if floor is None:
-        floor = estimate_floor(fill_missing(traj.joints, traj.mask))
+        floor = estimate_floor(fill_missing(traj.joints, traj.mask), traj.mask)
     elif not isinstance(floor, Real) or not np.isfinite(floor):
         raise ValueError(f'floor must be a finite height in metres, got {floor!r}')
     joints = np.where(traj.mask[..., None], traj.joints, np.nan).astype(np.float64)

@@ -46,6 +46,25 @@ _FEET_LOW_PERCENTILE = 5.0
 UPRIGHT_PELVIS_HEIGHT = 0.7
 
 
+# m above the floor that the lower knee joint is at the median over a recording's frames, for a
+# source that shows no foot joint: 0.486 over the 168 real motion-capture clips (HDM05, CMU) of
+# walking, reaching, squatting and lying of examples/real_motion's source, 4 cm either way for
+# half of them; 0.49 in generated sequences; an adult's shank and ankle, 0.285 of stature, stand
+# or sit the knee there.
+KNEE_JOINT_FLOOR_HEIGHT = 0.49
+_KNEE_JOINTS = (JOINT_INDEX['left_knee'], JOINT_INDEX['right_knee'])
+
+
+def median_knee_height(joints: np.ndarray) -> float:
+    """The median over frames of (T, 22, 3) z-up joints of the lower knee's height; frames that show
+    no knee are passed over, and NaN means none shows one.
+    """
+    heights = joints[:, _KNEE_JOINTS, 2]
+    lower = np.where(np.isfinite(heights), heights, np.inf).min(axis=1)
+    lower = lower[np.isfinite(lower)]
+    return float(np.median(lower)) if lower.size else float('nan')
+
+
 def lowest_feet_height(joints: np.ndarray) -> float:
     """How low the feet of (T, 22, 3) z-up joints come (the floor rule above, before the
     toe-base joint's height is taken off); frames that show no foot joint are passed over, and

@@ -10,10 +10,12 @@ import numpy as np
 
 from p2r_ros.core.skeleton import (
     FOOT_JOINT_FLOOR_HEIGHT,
+    KNEE_JOINT_FLOOR_HEIGHT,
     NUM_JOINTS,
     PARENTS,
     ROOT,
     lowest_feet_height,
+    median_knee_height,
 )
 from p2r_ros.inference.errors import WindowError
 
@@ -91,16 +93,33 @@ def resample_average(joints: np.ndarray, times_s: np.ndarray, num_frames: int) -
     return np.where((count >= 2)[:, None, None], mean, resample_uniform(joints, times_s, num_frames))
 
 
-def estimate_floor(joints: np.ndarray) -> float:
-    """Floor height from where the feet are lowest (core/skeleton.py's floor rule)."""
+def estimate_floor(joints: np.ndarray, seen: np.ndarray | None = None) -> float:
+    """Floor height from where the feet are lowest (core/skeleton.py's floor rule), reading only
+    the joints that `seen` (T, 22) marks (None: all). A window that shows no foot joint takes the
+    floor KNEE_JOINT_FLOOR_HEIGHT below its knees: its feet filled in at the knees would put the
+    floor half a metre up, every pelvis that much lower, and no seat under anyone (generated
+    takes with no ankle or foot in any frame get a seat under 27 % of the sitting pelvises that
+    way, 95 % this way: bench/takes.py --missing). One that shows neither takes its filled-in
+    feet, the lowest joints it has.
+    """
+    shown = joints if seen is None else np.where(seen[..., None], joints, np.nan)
+    feet = lowest_feet_height(shown)
+    if np.isfinite(feet):
+        return feet - FOOT_JOINT_FLOOR_HEIGHT
+    knees = median_knee_height(shown)
+    if np.isfinite(knees):
+        return knees - KNEE_JOINT_FLOOR_HEIGHT
     return lowest_feet_height(joints) - FOOT_JOINT_FLOOR_HEIGHT
 
 
-def window_offset(joints: np.ndarray, floor: float | None = None) -> np.ndarray:
-    """(3,) offset to subtract so the window is centred horizontally with the floor at z = 0."""
+def window_offset(joints: np.ndarray, floor: float | None = None,
+                  seen: np.ndarray | None = None) -> np.ndarray:
+    """(3,) offset to subtract so the window is centred horizontally with the floor at z = 0;
+    seen (T, 22): the joints estimate_floor may read (None: all).
+    """
     pelvis = joints[:, ROOT, :2]
     centre = (pelvis.min(axis=0) + pelvis.max(axis=0)) / 2.0
-    return np.array([centre[0], centre[1], estimate_floor(joints) if floor is None else floor])
+    return np.array([centre[0], centre[1], estimate_floor(joints, seen) if floor is None else floor])
 
 
 def frame_picks(times_s: np.ndarray, num_frames: int) -> np.ndarray:
@@ -141,5 +160,6 @@ def model_input(
     # every stored frame (a 2-minute window's 0.3 ms).
     filled = joints if mask.all() else fill_missing(joints, mask)
     resampled = resample_average(filled, times_s, num_frames)
-    offset = window_offset(resampled, floor)
-    return (resampled - offset).astype(np.float32), mask[frame_picks(times_s, num_frames)], offset
+    seen = mask[frame_picks(times_s, num_frames)]
+    offset = window_offset(resampled, floor, None if mask.all() else seen)
+    return (resampled - offset).astype(np.float32), seen, offset

@@ -70,7 +70,7 @@ class SeatRule:
         if not isinstance(traj, Trajectory):
             raise ValueError(f'expected a Trajectory, got {type(traj).__name__}')
         joints = fill_missing(traj.joints.astype(np.float64), traj.mask)
-        floor = estimate_floor(joints) if floor is None else floor
+        floor = estimate_floor(joints, traj.mask) if floor is None else floor
         span = max(traj.duration_s, 1e-9)
         boxes, labels, scores = [], [], []
         for stay in self._merged(self._stays(joints, traj.mask, traj.times_s, floor)):

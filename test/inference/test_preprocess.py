@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from p2r_ros.core.skeleton import JOINT_INDEX, PARENTS
+from p2r_ros.core.skeleton import FOOT_JOINTS, JOINT_INDEX, KNEE_JOINT_FLOOR_HEIGHT, PARENTS
 from p2r_ros.inference.preprocess import (
     FOOT_JOINT_FLOOR_HEIGHT,
     estimate_floor,
@@ -82,6 +82,25 @@ def test_averaged_resampling_interpolates_a_source_slower_than_the_model():
 
 def test_floor_is_found_from_the_feet():
     assert estimate_floor(standing_person(50, floor=0.37)) == pytest.approx(0.37, abs=1e-9)
+
+
+def test_a_window_that_shows_no_foot_takes_the_floor_below_its_knees():
+    joints = standing_person(50, floor=0.37)
+    knees = [JOINT_INDEX['left_knee'], JOINT_INDEX['right_knee']]
+    joints[:, knees, 2] = 0.37 + KNEE_JOINT_FLOOR_HEIGHT + np.linspace(-0.05, 0.05, 50)[:, None]
+    seen = np.ones((50, 22), dtype=bool)
+    seen[:, list(FOOT_JOINTS)] = False
+    filled = fill_missing(joints, seen)  # the feet at the knees, as the model's input holds them
+    lifted = 0.37 + KNEE_JOINT_FLOOR_HEIGHT - 0.05 - FOOT_JOINT_FLOOR_HEIGHT
+    assert estimate_floor(filled) == pytest.approx(lifted, abs=0.01)  # read, they would lift the floor
+    assert estimate_floor(filled, seen) == pytest.approx(0.37, abs=1e-9)
+    mask = np.ones((50, 22), dtype=bool)
+    mask[:, list(FOOT_JOINTS)] = False
+    _, _, offset = model_input(np.where(mask[..., None], joints, np.nan), mask, np.arange(50) / 5.0, 16)
+    assert offset[2] == pytest.approx(0.37, abs=0.01)
+    seen[:, knees] = False  # neither: the filled-in feet, the lowest joints left, never NaN
+    hips_low = 0.37 + 0.3 - FOOT_JOINT_FLOOR_HEIGHT  # the hips' lowest, where the feet are filled in
+    assert estimate_floor(fill_missing(joints, seen), seen) == pytest.approx(hips_low, abs=0.05)
 
 
 def test_model_input_centres_the_window_and_puts_the_floor_at_zero():
