@@ -7,10 +7,10 @@ with a box of IoU >= 0.25, seated takes with a seat-class box under the pelvis, 
 take, boxes per minute where nothing is used), over all single-interaction takes and over the
 ones that sit or lie on a seat alone (the kind of the real takes), optionally with 5 cm joint noise
 or a lower rate (at most the stored 5 Hz: subsampling can only slow a source down), or joints
-that no frame has.
+that no frame has, and for the bodies of one range of statures alone.
 
     OMP_NUM_THREADS=2 .venv/bin/python bench/takes.py --data data/generated/v2 --split s1/test \
-        [--every 2] [--noise 0.05] [--rate 2.5] [--missing left_knee neck]
+        [--every 2] [--noise 0.05] [--rate 2.5] [--missing left_knee neck] [--stature 1.5 1.63]
 """
 
 import numpy as np
@@ -30,10 +30,17 @@ def main() -> None:
     parser.add_argument('--threshold', type=float, default=0.5, help='publish threshold (0.5)')
     parser.add_argument('--noise', type=float, default=0.0, help='joint noise std, m (default 0)')
     parser.add_argument('--rate', type=float, help='source rate, Hz (default: as stored)')
+    parser.add_argument('--stature', nargs=2, type=float, metavar=('LOW', 'HIGH'),
+                        help='only the sequences of bodies LOW <= height < HIGH m tall (default: all)')
     parser.add_argument('--missing', nargs='+', default=[], metavar='JOINT',
                         help='SMPL-22 joints no frame has, e.g. left_knee neck (default: none)')
     args, predictor, samples = parse_part(parser)
     torch.set_num_threads(1)
+    if args.stature:
+        samples = [s for s in samples if args.stature[0] <= s.body_height < args.stature[1]]
+        if not samples:
+            low, high = args.stature
+            parser.error(f'no sequence of {args.split} has a body {low:g}-{high:g} m tall')
     try:
         samples = [degrade(s, args.noise, args.rate, np.random.default_rng(s.sequence_id), args.missing)
                    for s in samples]
