@@ -43,6 +43,7 @@ RESTING_GAP_S = 0.12  # s that do not rest, within a run, without ending it (a f
 _HIPS = [JOINT_INDEX['left_hip'], JOINT_INDEX['right_hip']]
 _KNEES = [JOINT_INDEX['left_knee'], JOINT_INDEX['right_knee']]
 TRUNK_TOPS = [JOINT_INDEX['neck'], JOINT_INDEX['spine3'], JOINT_INDEX['head']]  # the first seen counts
+_READ = [ROOT, *_HIPS, *_KNEES, TRUNK_TOPS[0]]  # what a frame is judged on when all are seen
 
 
 def _elevation(vectors: torch.Tensor) -> torch.Tensor:
@@ -50,33 +51,45 @@ def _elevation(vectors: torch.Tensor) -> torch.Tensor:
     return torch.atan2(vectors[..., 2], torch.linalg.vector_norm(vectors[..., :2], dim=-1))
 
 
-def _thighs_flat(joints: torch.Tensor, seen: torch.Tensor) -> torch.Tensor:
-    """(...,) every seen thigh within SITTING_THIGH of horizontal, and at least one seen."""
-    hips = torch.where(seen[..., _HIPS, None], joints[..., _HIPS, :], joints[..., ROOT:ROOT + 1, :])
+def _thighs_flat(joints: torch.Tensor, seen: torch.Tensor | None) -> torch.Tensor:
+    """(...,) every seen thigh within SITTING_THIGH of horizontal, and at least one seen
+    (seen None: every joint was).
+    """
+    hips = joints[..., _HIPS, :] if seen is None else torch.where(
+        seen[..., _HIPS, None], joints[..., _HIPS, :], joints[..., ROOT:ROOT + 1, :])
     flat = _elevation(joints[..., _KNEES, :] - hips).abs() <= SITTING_THIGH
+    if seen is None:
+        return flat.all(dim=-1)
     knees = seen[..., _KNEES]
     return (flat | ~knees).all(dim=-1) & knees.any(dim=-1)
 
 
-def _trunk_elevation(joints: torch.Tensor, seen: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+def _trunk_elevation(joints: torch.Tensor,
+                     seen: torch.Tensor | None) -> tuple[torch.Tensor, torch.Tensor | bool]:
     """(...,) the trunk's elevation from the pelvis to its first seen top joint, and whether one
-    was seen (where none was, the elevation is that of the filled-in neck and means nothing).
+    was seen (where none was, the elevation is that of the filled-in neck and means nothing;
+    seen None: every joint was).
     """
+    if seen is None:
+        return _elevation(joints[..., TRUNK_TOPS[0], :] - joints[..., ROOT, :]), True
     tops = seen[..., TRUNK_TOPS]
     first = torch.tensor(TRUNK_TOPS, device=joints.device)[tops.to(torch.int8).argmax(dim=-1)]
     top = torch.take_along_dim(joints, first[..., None, None], dim=-2)[..., 0, :]
     return _elevation(top - joints[..., ROOT, :]), tops.any(dim=-1)
 
 
-def _seen(joints: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
-    return torch.ones(joints.shape[:-1], dtype=torch.bool, device=joints.device) if mask is None else mask
+def _unseen(mask: torch.Tensor | None) -> torch.Tensor | None:
+    """The mask where it marks a joint posture reads as missing; None where every one was seen,
+    as with most sources, which then take the direct path (a third of the time of the fallbacks').
+    """
+    return None if mask is None or bool(mask[..., _READ].all()) else mask
 
 
 def sitting_frames(joints: torch.Tensor, mask: torch.Tensor | None = None) -> torch.Tensor:
     """(...,) bool: the frames of joints (..., 22, 3), z up, that sit (module docstring); mask
     (..., 22) marks the joints that were seen (None: all).
     """
-    seen = _seen(joints, mask)
+    seen = _unseen(mask)
     trunk, trunk_seen = _trunk_elevation(joints, seen)
     return _thighs_flat(joints, seen) & trunk_seen & (trunk >= math.pi / 2 - SITTING_TRUNK)
 
@@ -86,11 +99,11 @@ def resting_frames(joints: torch.Tensor, mask: torch.Tensor | None = None) -> to
     something above the floor; mask (..., 22) marks the joints that were seen (None: all). How
     long it rests is not looked at here (rests_that_last).
     """
-    seen = _seen(joints, mask)
+    seen = _unseen(mask)
     trunk, trunk_seen = _trunk_elevation(joints, seen)
     posture = trunk_seen & ((trunk >= math.pi / 2 - SITTING_TRUNK) | (trunk.abs() <= LYING_TRUNK))
-    return (_thighs_flat(joints, seen) & posture & seen[..., ROOT]
-            & (joints[..., ROOT, 2] >= RESTING_PELVIS_HEIGHT))
+    rests = _thighs_flat(joints, seen) & posture & (joints[..., ROOT, 2] >= RESTING_PELVIS_HEIGHT)
+    return rests if seen is None else rests & seen[..., ROOT]
 
 
 def rests_that_last(rests: np.ndarray, times_s: np.ndarray) -> np.ndarray:

@@ -85,6 +85,18 @@ def test_a_frame_is_judged_on_the_joints_that_were_seen(unseen, rests):
     assert bool(sitting_frames(filled, mask)) is rests
 
 
+def test_a_window_with_every_joint_seen_rests_as_one_judged_joint_by_joint():
+    """The direct path of a complete window and the fallbacks' path give the same frames."""
+    poses = torch.from_numpy(np.stack([pose for pose, _, _ in CASES.values()]))
+    complete = torch.ones(len(poses), NUM_JOINTS, dtype=torch.bool)
+    with_gap = torch.cat([complete, torch.ones(1, NUM_JOINTS, dtype=torch.bool)])
+    with_gap[-1, JOINT_INDEX['left_knee']] = False  # one frame more, its knee unseen: the fallbacks run
+    joints = torch.cat([poses, poses[:1]])
+    for judge in (resting_frames, sitting_frames):
+        direct = judge(poses, complete).tolist()
+        assert judge(joints, with_gap)[:-1].tolist() == direct == judge(poses).tolist()
+
+
 def test_filled_in_knees_are_not_read_whatever_they_look_like():
     knee, hip = JOINT_INDEX['left_knee'], JOINT_INDEX['left_hip']
     sitting = torch.from_numpy(CASES['sitting on a chair'][0]).clone()
