@@ -16,11 +16,13 @@ that no frame has, and for the bodies of one range of statures alone.
 import numpy as np
 import torch
 
+from p2r_ros.inference.preprocess import model_input
 from p2r_ros.training.seat_rule import SeatRule
-from p2r_ros.training.takes import cut_takes, degrade, take_scores
+from p2r_ros.training.takes import cut_takes, degrade, predict_take, take_scores
 from p2r_ros.training.validation import parse_part, part_parser
 
 SEAT_USES = ('sit', 'lie')  # a seat is the take's object
+FLOOR_OFF_M = 0.2  # m: a floor estimate this far above the true one is a bed's or a sofa's surface
 
 
 def main() -> None:
@@ -64,6 +66,21 @@ def main() -> None:
               f'{s["seat_under_pelvis"]:.2f} ({s["seated_takes"]}) | {s["plausible_class"]:.2f} | '
               f'{s["strays_per_take"]:.2f} | '
               f'{s["free_boxes_per_minute"]:.2f} |', flush=True)
+    print_lying_floors(predictor, [take for take in single if take.kind == 'lie'], args.threshold)
+
+
+def print_lying_floors(predictor, lying: list, threshold: float) -> None:
+    """How many lying takes have the floor put FLOOR_OFF_M or more above the generated one (z = 0)
+    by the window's own estimate, the feet never touching it, and how many of those, and of the
+    others, the model gives no box at all.
+    """
+    off = np.array([model_input(t.joints, np.isfinite(t.joints).all(axis=-1),
+                                np.arange(len(t.joints)) / t.sample.fps, predictor.num_frames)[2][2]
+                    >= FLOOR_OFF_M for t in lying], dtype=bool)
+    empty = np.array([not len(predict_take(predictor, t, threshold).boxes) for t in lying], dtype=bool)
+    print(f'\nlying takes: {len(lying)}; the floor {FLOOR_OFF_M:g} m or more too high in {int(off.sum())} '
+          f'(no box in {int((off & empty).sum())} of them), no box in {int((~off & empty).sum())} of the '
+          f'{int((~off).sum())} others')
 
 
 if __name__ == '__main__':

@@ -114,10 +114,10 @@ def take_scores(predictor: LayoutPredictor, single: Sequence[Take], free: Sequen
     """
     found, truth, hit, seated, seat_hit, strays, plausible = [], [], 0, 0, 0, 0, 0
     for take in single:
-        found.append(metrics.ScoredBoxes(*_predict(predictor, take, 0.0).arrays()))
+        found.append(metrics.ScoredBoxes(*predict_take(predictor, take, 0.0).arrays()))
         truth.append(metrics.GroundTruth(take.box[None].astype(np.float64),
                                          np.zeros(1, dtype=np.int64)))
-        layout = _predict(predictor, take, threshold)
+        layout = predict_take(predictor, take, threshold)
         boxes, labels, scores = layout.arrays()
         iou = box_iou(boxes, take.box[None])[:, 0] if len(boxes) else np.zeros(0)
         hit += bool((iou >= 0.25).any())
@@ -131,7 +131,7 @@ def take_scores(predictor: LayoutPredictor, single: Sequence[Take], free: Sequen
             seated += 1
             seat_hit += _seat_under_pelvis(take, layout)
     agnostic = metrics.evaluate(*metrics.class_agnostic(found, truth), iou_thresholds=(0.25,))
-    free_boxes = sum(len(_predict(predictor, t, threshold).boxes) for t in free)
+    free_boxes = sum(len(predict_take(predictor, t, threshold).boxes) for t in free)
     free_minutes = sum((t.end - t.first) / t.sample.fps for t in free) / 60.0
     return {
         'takes': len(single), 'seated_takes': seated, 'free_takes': len(free),
@@ -144,7 +144,8 @@ def take_scores(predictor: LayoutPredictor, single: Sequence[Take], free: Sequen
     }
 
 
-def _predict(predictor: LayoutPredictor, take: Take, threshold: float) -> Layout:
+def predict_take(predictor: LayoutPredictor, take: Take, threshold: float) -> Layout:
+    """The layout a predictor gives a take as one window, boxes of objectness above threshold."""
     return predictor.predict(Trajectory.from_array(take.joints, fps=take.sample.fps),
                              threshold=threshold)
 
