@@ -15,9 +15,19 @@ from itertools import groupby
 import numpy as np
 
 from p2r_ros.core.layout import Prediction
-from p2r_ros.core.skeleton import JointLayout, get_layout, layout_from_names, to_canonical, to_ros_frame
+from p2r_ros.core.skeleton import (
+    FOOT_JOINTS,
+    ROOT,
+    UPRIGHT_PELVIS_HEIGHT,
+    JointLayout,
+    get_layout,
+    layout_from_names,
+    to_canonical,
+    to_ros_frame,
+)
 from p2r_ros.core.trajectory import MAX_ABS_COORDINATE_M, Trajectory
 from p2r_ros.inference.predictor import Predictor
+from p2r_ros.inference.preprocess import estimate_floor
 from p2r_ros.messages.k4a import K4ABodySelector
 from p2r_ros.messages.markers import stamp_from_msg
 from p2r_ros.messages.poses import parse_pose_array
@@ -83,11 +93,26 @@ class StreamSettings:
 
 @dataclass(frozen=True)
 class Job:
-    """One inference to run: a copy of the window and the settings of the tick that took it."""
+    """One inference to run: a copy of the window, the settings of the tick that took it, and
+    the floor to infer it on (None: the window's own, from its feet).
+    """
 
     window: Trajectory
     settings: StreamSettings
     with_samples: bool
+    floor: float | None = None
+
+
+def standing_floor(window: Trajectory) -> float | None:
+    """The floor a window's own feet give (preprocess.estimate_floor) when the person stands or
+    walks in it, some frame with the pelvis UPRIGHT_PELVIS_HEIGHT or more over the lower seen
+    foot; None when nobody stood, whose feet may all have been up on a bed or a sofa.
+    """
+    feet = np.where(window.mask[:, FOOT_JOINTS], window.joints[:, FOOT_JOINTS, 2], np.inf).min(axis=1)
+    rise = np.where(window.mask[:, ROOT] & np.isfinite(feet), window.joints[:, ROOT, 2] - feet, -np.inf)
+    if not (rise >= UPRIGHT_PELVIS_HEIGHT).any():
+        return None
+    return estimate_floor(window.joints, window.mask)
 
 
 class LayoutStream:
@@ -103,6 +128,9 @@ class LayoutStream:
         self.skipped: Counter[str] = Counter()
         self.received = 0
         self.last_arrival_ns: int | None = None  # the caller's clock when the last frame was stored
+        # (frame_id, floor) of the newest window the person stood in: the floor of the windows
+        # after it in which nobody stands (two minutes lying on a bed show no floor of their own).
+        self.standing: tuple[str, float] | None = None
 
     def counters(self) -> dict[str, int]:
         """Messages received, window admissions and resets, rejections and skipped ticks by reason."""
@@ -196,7 +224,19 @@ class LayoutStream:
             return None
         window = self.window.trajectory()
         self.window.mark()
-        return Job(window, settings, want_samples and settings.num_samples > 0)
+        return Job(window, settings, want_samples and settings.num_samples > 0, self._floor_for(window))
+
+    def _floor_for(self, window: Trajectory) -> float | None:
+        """None (the window's own floor) where the person stands in it, else the floor of the
+        newest window in the same frame they stood in, if any.
+        """
+        floor = standing_floor(window)
+        if floor is not None:
+            self.standing = (window.frame_id, floor)
+            return None
+        if self.standing is not None and self.standing[0] == window.frame_id:
+            return self.standing[1]
+        return None
 
     def run(self, job: Job) -> Prediction:
         """Inference on a job's window: the maximum-likelihood layout, and samples if asked."""
@@ -213,8 +253,9 @@ def run_jobs(predictor: Predictor, jobs: Sequence[Job]) -> list[Prediction]:
     (Predictor.predict_many): what each job alone gives, up to float rounding.
     """
     predictions: list[Prediction] = []
-    for (settings, with_samples), run in groupby(jobs, key=lambda job: (job.settings, job.with_samples)):
-        predictions += predictor.predict_many([job.window for job in run],
+    for (settings, with_samples), group in groupby(jobs, key=lambda job: (job.settings, job.with_samples)):
+        run = list(group)
+        predictions += predictor.predict_many([job.window for job in run], [job.floor for job in run],
                                               samples=settings.num_samples if with_samples else 0,
                                               seed=settings.sample_seed,
                                               threshold=settings.score_threshold)
