@@ -71,7 +71,13 @@ def lowest_feet_height(joints: np.ndarray) -> float:
     NaN means none shows one.
     """
     heights = joints[:, FOOT_JOINTS, 2]
-    lowest = np.where(np.isfinite(heights), heights, np.inf).min(axis=1)
+    return lowest_of_frames(np.where(np.isfinite(heights), heights, np.inf).min(axis=1))
+
+
+def lowest_of_frames(lowest: np.ndarray) -> float:
+    """The floor rule's low of the per-frame lowest foot heights (T,), +inf or NaN where a frame
+    shows no foot; NaN when none does.
+    """
     lowest = lowest[np.isfinite(lowest)]
     return float(np.percentile(lowest, _FEET_LOW_PERCENTILE)) if lowest.size else float('nan')
 

@@ -16,18 +16,19 @@ import numpy as np
 
 from p2r_ros.core.layout import Prediction
 from p2r_ros.core.skeleton import (
+    FOOT_JOINT_FLOOR_HEIGHT,
     FOOT_JOINTS,
     ROOT,
     UPRIGHT_PELVIS_HEIGHT,
     JointLayout,
     get_layout,
     layout_from_names,
+    lowest_of_frames,
     to_canonical,
     to_ros_frame,
 )
 from p2r_ros.core.trajectory import MAX_ABS_COORDINATE_M, Trajectory
 from p2r_ros.inference.predictor import Predictor
-from p2r_ros.inference.preprocess import estimate_floor
 from p2r_ros.messages.k4a import K4ABodySelector
 from p2r_ros.messages.markers import stamp_from_msg
 from p2r_ros.messages.poses import parse_pose_array
@@ -112,7 +113,8 @@ def standing_floor(window: Trajectory) -> float | None:
     rise = np.where(window.mask[:, ROOT] & np.isfinite(feet), window.joints[:, ROOT, 2] - feet, -np.inf)
     if not (rise >= UPRIGHT_PELVIS_HEIGHT).any():
         return None
-    return estimate_floor(window.joints, window.mask)
+    # estimate_floor's rule, its feet branch (feet were seen), on the lows just taken.
+    return lowest_of_frames(feet) - FOOT_JOINT_FLOOR_HEIGHT
 
 
 class LayoutStream:

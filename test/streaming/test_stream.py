@@ -5,6 +5,7 @@ import pytest
 
 from p2r_ros.core.skeleton import FOOT_JOINT_FLOOR_HEIGHT, FOOT_JOINTS, JOINT_INDEX, ROOT
 from p2r_ros.inference.predictor import Predictor
+from p2r_ros.inference.preprocess import estimate_floor
 from p2r_ros.streaming.params import defaults, make_settings, make_source, make_window
 from p2r_ros.streaming.stream import LayoutStream, run_jobs, standing_floor
 
@@ -60,6 +61,7 @@ def test_a_window_nobody_stands_in_is_inferred_on_the_floor_they_last_stood_on()
     job = stream.take_job(want_samples=False, now_ns=int(now * 1e9))
     assert job.floor is None  # standing: the window's own feet say where the floor is
     assert standing_floor(job.window) == pytest.approx(FLOOR, abs=0.01)
+    assert standing_floor(job.window) == estimate_floor(job.window.joints, job.window.mask)  # the one rule
     now = _feed(stream, [_pose(4.0, lying=True)] * (150 * HZ), now)  # longer than a window
     job = stream.take_job(want_samples=False, now_ns=int(now * 1e9))
     assert standing_floor(job.window) is None  # the feet are up on the bed all the window
