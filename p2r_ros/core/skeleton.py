@@ -59,10 +59,15 @@ def median_knee_height(joints: np.ndarray) -> float:
     """The median over frames of (T, 22, 3) z-up joints of the lower knee's height; frames that show
     no knee are passed over, and NaN means none shows one.
     """
-    heights = joints[:, _KNEE_JOINTS, 2]
-    lower = np.where(np.isfinite(heights), heights, np.inf).min(axis=1)
+    lower = _lowest_per_frame(joints, _KNEE_JOINTS)
     lower = lower[np.isfinite(lower)]
     return float(np.median(lower)) if lower.size else float('nan')
+
+
+def _lowest_per_frame(joints: np.ndarray, indices: tuple[int, ...]) -> np.ndarray:
+    """(T,) the lowest height of the `indices` joints of each frame that shows one, +inf else."""
+    heights = joints[:, indices, 2]
+    return np.where(np.isfinite(heights), heights, np.inf).min(axis=1)
 
 
 def lowest_feet_height(joints: np.ndarray) -> float:
@@ -70,8 +75,7 @@ def lowest_feet_height(joints: np.ndarray) -> float:
     toe-base joint's height is taken off); frames that show no foot joint are passed over, and
     NaN means none shows one.
     """
-    heights = joints[:, FOOT_JOINTS, 2]
-    return lowest_of_frames(np.where(np.isfinite(heights), heights, np.inf).min(axis=1))
+    return lowest_of_frames(_lowest_per_frame(joints, FOOT_JOINTS))
 
 
 def lowest_of_frames(lowest: np.ndarray) -> float:

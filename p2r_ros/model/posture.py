@@ -78,7 +78,7 @@ def _trunk_elevation(joints: torch.Tensor,
     return _elevation(top - joints[..., ROOT, :]), tops.any(dim=-1)
 
 
-def _unseen(mask: torch.Tensor | None) -> torch.Tensor | None:
+def _partial_mask(mask: torch.Tensor | None) -> torch.Tensor | None:
     """The mask where it marks a joint posture reads as missing; None where every one was seen,
     as with most sources, which then take the direct path (a third of the time of the fallbacks').
     """
@@ -89,7 +89,7 @@ def sitting_frames(joints: torch.Tensor, mask: torch.Tensor | None = None) -> to
     """(...,) bool: the frames of joints (..., 22, 3), z up, that sit (module docstring); mask
     (..., 22) marks the joints that were seen (None: all).
     """
-    seen = _unseen(mask)
+    seen = _partial_mask(mask)
     trunk, trunk_seen = _trunk_elevation(joints, seen)
     return _thighs_flat(joints, seen) & trunk_seen & (trunk >= math.pi / 2 - SITTING_TRUNK)
 
@@ -99,7 +99,7 @@ def resting_frames(joints: torch.Tensor, mask: torch.Tensor | None = None) -> to
     something above the floor; mask (..., 22) marks the joints that were seen (None: all). How
     long it rests is not looked at here (rests_that_last).
     """
-    seen = _unseen(mask)
+    seen = _partial_mask(mask)
     trunk, trunk_seen = _trunk_elevation(joints, seen)
     posture = trunk_seen & ((trunk >= math.pi / 2 - SITTING_TRUNK) | (trunk.abs() <= LYING_TRUNK))
     rests = _thighs_flat(joints, seen) & posture & (joints[..., ROOT, 2] >= RESTING_PELVIS_HEIGHT)
